@@ -1,0 +1,3 @@
+# A signed span of time: seconds plus a non-negative nanosecond part.
+int32 sec
+uint32 nanosec

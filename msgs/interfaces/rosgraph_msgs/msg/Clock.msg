@@ -1,0 +1,2 @@
+# Simulated time, published on /clock when use_sim_time is set.
+builtin_interfaces/Time clock

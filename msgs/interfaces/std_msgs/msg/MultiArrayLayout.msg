@@ -1,0 +1,2 @@
+MultiArrayDimension[] dim   # outermost first
+uint32 data_offset          # padding elements at the front of data

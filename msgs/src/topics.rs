@@ -1,0 +1,101 @@
+//! Every topic of the graph, typed: a node names `topics::PARTICLES`, never a string.
+//!
+//! Names follow the drivers users already run (realsense2_camera, franka_ros2) and DESIGN.md
+//! section 2. All are absolute; the node runtime applies `-r from:=to` remapping to them.
+
+use std::borrow::Cow;
+use std::marker::PhantomData;
+
+use crate::geometry_msgs::PoseStamped;
+use crate::qos::{self, Qos};
+use crate::robopack_msgs::{ActionPlan, ExecutedAction, Goal, StateEstimate};
+use crate::rosgraph_msgs::Clock;
+use crate::sensor_msgs::{CameraInfo, Image, PointCloud2};
+use crate::std_msgs::Float32MultiArray;
+use crate::tf2_msgs::TFMessage;
+use crate::RosMessage;
+
+/// A topic: its default name, message type `M` and QoS.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Topic<M> {
+    pub name: Cow<'static, str>,
+    pub qos: Qos,
+    _message: PhantomData<fn() -> M>,
+}
+
+impl<M: RosMessage> Topic<M> {
+    pub const fn new(name: &'static str, qos: Qos) -> Self {
+        Topic { name: Cow::Borrowed(name), qos, _message: PhantomData }
+    }
+
+    /// A topic whose name is computed (per camera, per bubble).
+    pub fn owned(name: String, qos: Qos) -> Self {
+        Topic { name: Cow::Owned(name), qos, _message: PhantomData }
+    }
+
+    /// The same topic under another name (after remapping).
+    pub fn renamed(&self, name: String) -> Self {
+        Topic::owned(name, self.qos)
+    }
+
+    pub fn type_name(&self) -> &'static str {
+        M::TYPE_NAME
+    }
+}
+
+/// Number of cameras the default rig has.
+pub const NUM_CAMERAS: usize = 4;
+/// The two Soft-Bubbles are numbered 1 and 2, as their drivers name them.
+pub const BUBBLES: [u8; 2] = [1, 2];
+
+pub fn camera_color(cam: usize) -> Topic<Image> {
+    Topic::owned(format!("/cam_{cam}/color/image_raw"), qos::SENSOR_DATA)
+}
+pub fn camera_depth(cam: usize) -> Topic<Image> {
+    Topic::owned(format!("/cam_{cam}/aligned_depth_to_color/image_raw"), qos::SENSOR_DATA)
+}
+pub fn camera_info(cam: usize) -> Topic<CameraInfo> {
+    Topic::owned(format!("/cam_{cam}/color/camera_info"), qos::SENSOR_DATA)
+}
+pub fn camera_masks(cam: usize) -> Topic<Image> {
+    Topic::owned(format!("/cam_{cam}/masks"), qos::SENSOR_DATA)
+}
+pub fn bubble_depth(bubble: u8) -> Topic<Image> {
+    Topic::owned(format!("/bubble_{bubble}/depth/image_rect_raw"), qos::SENSOR_DATA)
+}
+pub fn bubble_depth_info(bubble: u8) -> Topic<CameraInfo> {
+    Topic::owned(format!("/bubble_{bubble}/depth/camera_info"), qos::SENSOR_DATA)
+}
+pub fn bubble_flow(bubble: u8) -> Topic<Image> {
+    Topic::owned(format!("/bubble_{bubble}/flow"), qos::SENSOR_DATA)
+}
+pub fn bubble_force(bubble: u8) -> Topic<Float32MultiArray> {
+    Topic::owned(format!("/bubble_{bubble}/force"), qos::SENSOR_DATA)
+}
+
+pub const TF_STATIC: Topic<TFMessage> = Topic::new("/tf_static", qos::LATCHED);
+pub const CLOCK: Topic<Clock> = Topic::new("/clock", qos::CLOCK);
+pub const PARTICLES: Topic<PointCloud2> = Topic::new("/robopack/particles", qos::RELIABLE);
+pub const TACTILE: Topic<PointCloud2> = Topic::new("/robopack/tactile", qos::SENSOR_DATA);
+pub const ACTION: Topic<ExecutedAction> = Topic::new("/robopack/action", qos::RELIABLE);
+pub const STATE_ESTIMATE: Topic<StateEstimate> = Topic::new("/robopack/state_estimate", qos::RELIABLE);
+pub const GOAL: Topic<Goal> = Topic::new("/robopack/goal", qos::LATCHED);
+pub const PLAN: Topic<ActionPlan> = Topic::new("/robopack/plan", qos::RELIABLE);
+/// franka_ros2's Cartesian impedance controller target.
+pub const EQUILIBRIUM_POSE: Topic<PoseStamped> =
+    Topic::new("/cartesian_impedance_example_controller/equilibrium_pose", qos::RELIABLE);
+/// franka_ros2's measured end-effector pose.
+pub const CURRENT_POSE: Topic<PoseStamped> =
+    Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_device_topics_follow_driver_names() {
+        assert_eq!(camera_depth(2).name, "/cam_2/aligned_depth_to_color/image_raw");
+        assert_eq!(bubble_force(1).name, "/bubble_1/force");
+        assert_eq!(PARTICLES.type_name(), "sensor_msgs/msg/PointCloud2");
+    }
+}
