@@ -37,6 +37,9 @@ macro_rules! ros_message {
         }
         )?
 
+        #[cfg(feature = "ros2-client")]
+        impl ros2_client::Message for $name {}
+
         impl $crate::RosType for $name {
             fn ros_type() -> ::std::string::String {
                 concat!($pkg, "/", stringify!($name)).to_string()

@@ -1,0 +1,98 @@
+//! Logging: `tracing` to stderr and to `/rosout` (rcl_interfaces/Log), with the `log` records of
+//! ros2-client and RustDDS bridged in. The rosout sink is connected once the node exists.
+
+use std::fmt::Write as _;
+use std::sync::{Arc, OnceLock};
+
+use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw};
+use ros2_client::ros2::LogLevel;
+use tracing::field::{Field, Visit};
+use tracing::{Event, Level, Subscriber};
+use tracing_subscriber::layer::{Context, SubscriberExt};
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::{EnvFilter, Layer};
+
+use crate::clock::Clock;
+
+/// Where `/rosout` records go once the node is up.
+#[derive(Clone, Default)]
+pub struct RosoutSink {
+    target: Arc<OnceLock<(NodeLoggingHandle, Clock, String)>>,
+}
+
+impl RosoutSink {
+    /// Connects the sink to a node; records before this go to stderr only.
+    pub fn connect(&self, handle: NodeLoggingHandle, clock: Clock, logger_name: String) {
+        let _ = self.target.set((handle, clock, logger_name));
+    }
+}
+
+struct RosoutLayer(RosoutSink);
+
+#[derive(Default)]
+struct MessageText(String);
+
+impl Visit for MessageText {
+    fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
+        if field.name() == "message" {
+            let _ = write!(self.0, "{value:?}");
+        } else {
+            let _ = write!(self.0, " {}={value:?}", field.name());
+        }
+    }
+    fn record_str(&mut self, field: &Field, value: &str) {
+        if field.name() == "message" {
+            self.0.push_str(value);
+        } else {
+            let _ = write!(self.0, " {}={value}", field.name());
+        }
+    }
+}
+
+impl<S: Subscriber> Layer<S> for RosoutLayer {
+    fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
+        let meta = event.metadata();
+        // The middleware's own chatter stays off /rosout, and ros2-client echoes every rosout
+        // record back through tracing under its own target, which must not loop.
+        let target = meta.target();
+        if target.starts_with("ros2_client") || target.starts_with("rustdds") || target.starts_with("mio") {
+            return;
+        }
+        let Some((handle, clock, name)) = self.0.target.get() else { return };
+        let level = match *meta.level() {
+            Level::ERROR => LogLevel::Error,
+            Level::WARN => LogLevel::Warn,
+            Level::INFO => LogLevel::Info,
+            _ => LogLevel::Debug,
+        };
+        let mut text = MessageText::default();
+        event.record(&mut text);
+        let stamp = clock.now();
+        let ros_stamp = ros2_client::builtin_interfaces::Time::from_nanos(stamp.as_nanos());
+        handle.rosout_raw(
+            ros_stamp,
+            level,
+            name,
+            text.0.trim(),
+            meta.file().unwrap_or(""),
+            meta.module_path().unwrap_or(""),
+            meta.line().unwrap_or(0),
+        );
+    }
+}
+
+/// Installs the process's logger: `level` is `--log-level` (`debug`, or a filter such as
+/// `info,node_runtime=debug`), else `RUST_LOG`, else `info`. The DDS stack logs at `warn`.
+/// Returns the sink to connect to the node. Calling it twice keeps the first logger.
+pub fn init(level: Option<&str>) -> RosoutSink {
+    let sink = RosoutSink::default();
+    let base = level.map(str::to_string).or_else(|| std::env::var("RUST_LOG").ok()).unwrap_or_else(|| "info".into());
+    let filter = EnvFilter::try_new(format!("{base},rustdds=warn,ros2_client=warn,mio=warn"))
+        .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false))
+        .with(RosoutLayer(sink.clone()))
+        .try_init();
+    sink
+}
