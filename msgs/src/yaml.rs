@@ -16,8 +16,14 @@ pub fn to_value<M: RosMessage>(msg: &M) -> Result<serde_yaml::Value, MsgError> {
 /// an unknown field or a wrong value type is an error naming the path (`pose.position.x`).
 /// An empty document gives the default message.
 pub fn from_yaml<M: RosMessage>(text: &str) -> Result<M, MsgError> {
+    let value: serde_yaml::Value = serde_yaml::from_str(text)
+        .map_err(|e| MsgError::Yaml { type_name: M::TYPE_NAME.into(), reason: e.to_string() })?;
+    from_value(value)
+}
+
+/// As [`from_yaml`], from an already parsed value.
+pub fn from_value<M: RosMessage>(value: serde_yaml::Value) -> Result<M, MsgError> {
     let err = |reason: String| MsgError::Yaml { type_name: M::TYPE_NAME.into(), reason };
-    let value: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
     let value = match value {
         serde_yaml::Value::Null => serde_yaml::Value::Mapping(Default::default()),
         v => v,

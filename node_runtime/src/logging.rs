@@ -87,8 +87,11 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
 pub fn init(level: Option<&str>) -> RosoutSink {
     let sink = RosoutSink::default();
     let base = level.map(str::to_string).or_else(|| std::env::var("RUST_LOG").ok()).unwrap_or_else(|| "info".into());
-    let filter = EnvFilter::try_new(format!("{base},rustdds=warn,ros2_client=warn,mio=warn"))
-        .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
+    // Two known-harmless records are silenced: ros2-client warns when ROS_DISTRO is unset (we are
+    // not in a sourced ROS environment, by design), and RustDDS logs an error for each built-in
+    // reader and writer that ros2-client's context drops after the participant, at every exit.
+    let quiet = "rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error,mio=warn";
+    let filter = EnvFilter::try_new(format!("{base},{quiet}")).unwrap_or_else(|_| EnvFilter::new(format!("info,{quiet}")));
     let _ = tracing_subscriber::registry()
         .with(filter)
         .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false))

@@ -1,0 +1,256 @@
+//! `robopack`: the project's command line, with the conventions of the `ros2` CLI.
+//!
+//! - `robopack topic list [-t]`: discovered topics (and types);
+//! - `robopack echo TOPIC [--type T] [--count N] [--qos sensor|reliable|latched]`;
+//! - `robopack pub TOPIC TYPE 'YAML' [--rate HZ] [--times N]`;
+//! - `robopack interfaces list | show TYPE`: the message types it knows.
+//!
+//! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
+
+mod topic;
+mod yaml_view;
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand};
+use msgs::qos::Qos;
+use msgs::registry;
+use node_runtime::{RosArgs, RosNode};
+
+use yaml_view::YamlView;
+
+/// What can go wrong, split by exit code: 2 for the user's input, 1 for the system.
+#[derive(Debug)]
+pub enum CliError {
+    Usage(String),
+    Runtime(anyhow::Error),
+}
+
+impl From<node_runtime::RuntimeError> for CliError {
+    fn from(e: node_runtime::RuntimeError) -> Self {
+        match e {
+            node_runtime::RuntimeError::Name(_) | node_runtime::RuntimeError::DomainId(_) => CliError::Usage(e.to_string()),
+            e => CliError::Runtime(e.into()),
+        }
+    }
+}
+
+impl From<msgs::MsgError> for CliError {
+    fn from(e: msgs::MsgError) -> Self {
+        CliError::Usage(e.to_string())
+    }
+}
+
+#[derive(Parser)]
+#[command(name = "robopack", version, about = "RoboPack in Rust: topics, messages and tools (ros2 CLI conventions)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Topic tools (`topic list`; `topic echo` and `topic pub` are the same as `echo` and `pub`).
+    Topic {
+        #[command(subcommand)]
+        command: TopicCommand,
+    },
+    /// Print the messages on a topic as YAML documents separated by `---`.
+    Echo(EchoArgs),
+    /// Publish a message given as YAML.
+    Pub(PubArgs),
+    /// The message types this build knows.
+    Interfaces {
+        #[command(subcommand)]
+        command: InterfacesCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum TopicCommand {
+    /// List the topics seen on the network.
+    List {
+        /// Show each topic's type.
+        #[arg(short = 't', long = "show-types")]
+        show_types: bool,
+        /// How long to listen for discovery, seconds.
+        #[arg(long, default_value_t = 2.0)]
+        wait_s: f64,
+    },
+    Echo(EchoArgs),
+    Pub(PubArgs),
+}
+
+#[derive(Subcommand)]
+enum InterfacesCommand {
+    /// All known message types.
+    List,
+    /// A type's definition with its nested types.
+    Show { type_name: String },
+}
+
+#[derive(Args)]
+struct EchoArgs {
+    /// Topic name, e.g. /robopack/particles.
+    topic: String,
+    /// Message type (pkg/msg/Type); looked up by discovery when left out.
+    #[arg(long = "type")]
+    type_name: Option<String>,
+    /// Stop after this many messages.
+    #[arg(long)]
+    count: Option<usize>,
+    /// QoS profile: sensor (best effort), reliable, latched (transient local).
+    #[arg(long, default_value = "reliable")]
+    qos: String,
+    /// Cut arrays and strings longer than this (0 = never).
+    #[arg(long, default_value_t = 128)]
+    truncate_length: usize,
+    /// Do not print arrays.
+    #[arg(long)]
+    no_arr: bool,
+    /// Do not print strings.
+    #[arg(long)]
+    no_str: bool,
+    /// How long to wait for the topic to be discovered when --type is not given, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    wait_s: f64,
+}
+
+#[derive(Args)]
+struct PubArgs {
+    /// Topic name.
+    topic: String,
+    /// Message type, e.g. geometry_msgs/msg/PoseStamped.
+    type_name: String,
+    /// The message as YAML; fields left out take their defaults; `stamp: now` is the current time.
+    #[arg(default_value = "{}")]
+    values: String,
+    /// Publishing rate, Hz.
+    #[arg(short, long, default_value_t = 1.0)]
+    rate: f64,
+    /// Publish this many times, then exit (default: until stopped).
+    #[arg(short, long)]
+    times: Option<usize>,
+    /// Publish once and exit (same as --times 1).
+    #[arg(short = '1', long)]
+    once: bool,
+    /// QoS profile: sensor, reliable, latched.
+    #[arg(long, default_value = "reliable")]
+    qos: String,
+    /// With --times: how long to wait for a subscriber before publishing, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    wait_s: f64,
+    /// Do not print a line per message.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn qos(name: &str) -> Result<Qos, CliError> {
+    Qos::from_name(name).ok_or_else(|| CliError::Usage(format!("unknown QoS profile '{name}' (sensor, reliable, latched, clock)")))
+}
+
+fn seconds(name: &str, s: f64) -> Result<Duration, CliError> {
+    Duration::try_from_secs_f64(s).map_err(|_| CliError::Usage(format!("--{name} must be a non-negative number of seconds")))
+}
+
+fn cli_node(ros: &RosArgs) -> Result<RosNode, CliError> {
+    Ok(RosNode::new(&format!("robopack_cli_{}", std::process::id()), ros)?)
+}
+
+async fn echo(a: EchoArgs, ros: &RosArgs) -> Result<(), CliError> {
+    let qos = qos(&a.qos)?;
+    if let Some(t) = &a.type_name {
+        registry::dds_type_name(t)?;
+    }
+    let wait = seconds("wait-s", a.wait_s)?;
+    let node = cli_node(ros)?;
+    let topic = node.names().resolve(&a.topic).map_err(|e| CliError::Usage(e.to_string()))?;
+    let type_name = match a.type_name {
+        Some(t) => t,
+        None => topic::discover_type(&node, &topic, wait).await?,
+    };
+    let view = YamlView {
+        truncate_length: (a.truncate_length > 0).then_some(a.truncate_length),
+        no_arr: a.no_arr,
+        no_str: a.no_str,
+    };
+    registry::visit(&type_name, topic::Echo { node, topic, qos, count: a.count, view })?.await
+}
+
+async fn publish(a: PubArgs, ros: &RosArgs) -> Result<(), CliError> {
+    let qos = qos(&a.qos)?;
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(CliError::Usage(format!("--rate must be a positive number of Hz, got {}", a.rate)));
+    }
+    let yaml = topic::parse_pub_yaml(&a.type_name, &a.values)?;
+    let wait = seconds("wait-s", a.wait_s)?;
+    let node = cli_node(ros)?;
+    let topic = node.names().resolve(&a.topic).map_err(|e| CliError::Usage(e.to_string()))?;
+    let times = if a.once { Some(1) } else { a.times };
+    let p = topic::Pub { node, topic, qos, yaml, rate_hz: a.rate, times, wait_for_subscribers: wait, quiet: a.quiet };
+    registry::visit(&a.type_name, p)?.await
+}
+
+async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
+    match command {
+        Command::Echo(a) | Command::Topic { command: TopicCommand::Echo(a) } => echo(a, &ros).await,
+        Command::Pub(a) | Command::Topic { command: TopicCommand::Pub(a) } => publish(a, &ros).await,
+        Command::Topic { command: TopicCommand::List { show_types, wait_s } } => {
+            let node = cli_node(&ros)?;
+            for t in topic::list(&node, seconds("wait-s", wait_s)?).await {
+                if show_types {
+                    println!("{} [{}]", t.name, t.type_name);
+                } else {
+                    println!("{}", t.name);
+                }
+            }
+            Ok(())
+        }
+        Command::Interfaces { command: InterfacesCommand::List } => {
+            registry::type_names().iter().for_each(|t| println!("{t}"));
+            Ok(())
+        }
+        Command::Interfaces { command: InterfacesCommand::Show { type_name } } => {
+            print!("{}", registry::full_definition(&type_name)?);
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let (ros, rest) = match RosArgs::from_env() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("robopack: error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let cli = Cli::parse_from(std::iter::once("robopack".to_string()).chain(rest));
+    // The CLI's stdout is data; only warnings and errors go to stderr unless asked.
+    node_runtime::logging::init(Some(ros.log_level.as_deref().unwrap_or("warn")));
+    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("robopack: error: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = rt.block_on(async {
+        tokio::select! {
+            r = run(cli.command, ros) => r,
+            _ = node_runtime::shutdown_signal() => Ok(()),
+        }
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Usage(m)) => {
+            eprintln!("robopack: error: {}", m.replace('\n', " "));
+            ExitCode::from(2)
+        }
+        Err(CliError::Runtime(e)) => {
+            eprintln!("robopack: error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}
