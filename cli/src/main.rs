@@ -3,10 +3,12 @@
 //! - `robopack topic list [-t]`: discovered topics (and types);
 //! - `robopack echo TOPIC [--type T] [--count N] [--qos sensor|reliable|latched]`;
 //! - `robopack pub TOPIC TYPE 'YAML' [--rate HZ] [--times N]`;
-//! - `robopack interfaces list | show TYPE`: the message types it knows.
+//! - `robopack interfaces list | show TYPE`: the message types it knows;
+//! - `robopack launch FILE`: start a launch description's processes and stop them together.
 //!
 //! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
 
+mod launch;
 mod topic;
 mod yaml_view;
 
@@ -60,6 +62,11 @@ enum Command {
     Echo(EchoArgs),
     /// Publish a message given as YAML.
     Pub(PubArgs),
+    /// Start the processes of a launch description (YAML) and stop them together.
+    Launch {
+        /// e.g. launch_scripts/sim_demo.launch.yaml
+        file: std::path::PathBuf,
+    },
     /// The message types this build knows.
     Interfaces {
         #[command(subcommand)]
@@ -154,8 +161,18 @@ fn seconds(name: &str, s: f64) -> Result<Duration, CliError> {
     Duration::try_from_secs_f64(s).map_err(|_| CliError::Usage(format!("--{name} must be a non-negative number of seconds")))
 }
 
+fn cli_node_name() -> String {
+    format!("robopack_cli_{}", std::process::id())
+}
+
 fn cli_node(ros: &RosArgs) -> Result<RosNode, CliError> {
-    Ok(RosNode::new(&format!("robopack_cli_{}", std::process::id()), ros)?)
+    Ok(RosNode::new(&cli_node_name(), ros)?)
+}
+
+/// The topic's full name after namespace and remapping; checked before any DDS set-up.
+fn resolve_topic(topic: &str, ros: &RosArgs) -> Result<String, CliError> {
+    let names = node_runtime::names::Names::new(&cli_node_name(), ros).map_err(|e| CliError::Usage(e.to_string()))?;
+    names.resolve(topic).map_err(|e| CliError::Usage(e.to_string()))
 }
 
 async fn echo(a: EchoArgs, ros: &RosArgs) -> Result<(), CliError> {
@@ -164,8 +181,8 @@ async fn echo(a: EchoArgs, ros: &RosArgs) -> Result<(), CliError> {
         registry::dds_type_name(t)?;
     }
     let wait = seconds("wait-s", a.wait_s)?;
+    let topic = resolve_topic(&a.topic, ros)?;
     let node = cli_node(ros)?;
-    let topic = node.names().resolve(&a.topic).map_err(|e| CliError::Usage(e.to_string()))?;
     let type_name = match a.type_name {
         Some(t) => t,
         None => topic::discover_type(&node, &topic, wait).await?,
@@ -185,8 +202,8 @@ async fn publish(a: PubArgs, ros: &RosArgs) -> Result<(), CliError> {
     }
     let yaml = topic::parse_pub_yaml(&a.type_name, &a.values)?;
     let wait = seconds("wait-s", a.wait_s)?;
+    let topic = resolve_topic(&a.topic, ros)?;
     let node = cli_node(ros)?;
-    let topic = node.names().resolve(&a.topic).map_err(|e| CliError::Usage(e.to_string()))?;
     let times = if a.once { Some(1) } else { a.times };
     let p = topic::Pub { node, topic, qos, yaml, rate_hz: a.rate, times, wait_for_subscribers: wait, quiet: a.quiet };
     registry::visit(&a.type_name, p)?.await
@@ -207,6 +224,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
+        Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, std::future::pending()).await,
         Command::Interfaces { command: InterfacesCommand::List } => {
             registry::type_names().iter().for_each(|t| println!("{t}"));
             Ok(())
@@ -237,9 +255,16 @@ fn main() -> ExitCode {
         }
     };
     let result = rt.block_on(async {
-        tokio::select! {
-            r = run(cli.command, ros) => r,
-            _ = node_runtime::shutdown_signal() => Ok(()),
+        match cli.command {
+            // The launcher stops its children itself on a signal; it must not be cancelled.
+            Command::Launch { file } => match launch::LaunchFile::load(&file) {
+                Ok(f) => launch::run(f, node_runtime::shutdown_signal()).await,
+                Err(e) => Err(e),
+            },
+            command => tokio::select! {
+                r = run(command, ros) => r,
+                _ = node_runtime::shutdown_signal() => Ok(()),
+            },
         }
     });
     match result {

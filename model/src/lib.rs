@@ -1,0 +1,21 @@
+//! The learned models of RoboPack (paper section 3, appendix A), on libtorch through tch.
+//!
+//! This crate starts with the pieces every model is built from: [`mlp::Mlp`], the multi-layer
+//! perceptron of the tactile autoencoder (2 layers, hidden 32) and of the graph network's node,
+//! edge and effect encoders (3 layers, width 150), and [`device`], which turns a config string
+//! into a tch device with a clear error when CUDA is asked for but absent. The autoencoder,
+//! particle graph, estimator and predictor build on them in later work.
+
+pub mod device;
+pub mod mlp;
+
+/// Errors of the model crate.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("device '{0}': {1}")]
+    Device(String, String),
+    #[error("model config: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Torch(#[from] tch::TchError),
+}
