@@ -27,7 +27,7 @@ fn cyclone_reader_decodes_our_messages() {
         .expect("starting the Cyclone reader");
     std::thread::sleep(Duration::from_millis(500));
     let publisher = command(env!("CARGO_BIN_EXE_dds_probe"), domain)
-        .args(["publish", "--times", "300", "--rate", "10"])
+        .args(["publish", "--ros-args", "-p", "times:=300", "-p", "rate_hz:=10.0"])
         .spawn()
         .expect("starting our publisher");
     let (out, killed) = wait_with_deadline(reader, Duration::from_secs(50));
@@ -64,7 +64,7 @@ fn we_receive_from_a_cyclone_writer() {
     let domain = 44;
     let fixture = fixture_file("write");
     let receiver = command(env!("CARGO_BIN_EXE_dds_probe"), domain)
-        .args(["receive", "--timeout-s", "40"])
+        .args(["receive", "--ros-args", "-p", "timeout_s:=40.0"])
         .spawn()
         .expect("starting our receiver");
     let writer = command(python(), domain)

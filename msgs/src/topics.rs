@@ -9,6 +9,7 @@ use std::marker::PhantomData;
 use crate::geometry_msgs::PoseStamped;
 use crate::qos::{self, Qos};
 use crate::robopack_msgs::{ActionPlan, ExecutedAction, Goal, StateEstimate};
+use crate::rcl_interfaces::Log;
 use crate::rosgraph_msgs::Clock;
 use crate::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use crate::std_msgs::Float32MultiArray;
@@ -75,6 +76,8 @@ pub fn bubble_force(bubble: u8) -> Topic<Float32MultiArray> {
 
 pub const TF_STATIC: Topic<TFMessage> = Topic::new("/tf_static", qos::LATCHED);
 pub const CLOCK: Topic<Clock> = Topic::new("/clock", qos::CLOCK);
+/// Every node's log records (written by ros2-client; read by tools and tests).
+pub const ROSOUT: Topic<Log> = Topic::new("/rosout", qos::RELIABLE);
 pub const PARTICLES: Topic<PointCloud2> = Topic::new("/robopack/particles", qos::RELIABLE);
 pub const TACTILE: Topic<PointCloud2> = Topic::new("/robopack/tactile", qos::SENSOR_DATA);
 pub const ACTION: Topic<ExecutedAction> = Topic::new("/robopack/action", qos::RELIABLE);

@@ -23,7 +23,7 @@ pub mod run;
 pub use args::RosArgs;
 pub use clock::Clock;
 pub use node::RosNode;
-pub use params::{ConfigError, NodeConfig};
+pub use params::{ConfigError, NoConfig, NodeConfig};
 pub use run::{run_node, shutdown_signal};
 
 /// Re-exported so nodes use the same ros2-client version without naming it in their manifest.

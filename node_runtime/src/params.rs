@@ -29,6 +29,13 @@ pub trait NodeConfig: DeserializeOwned {
     }
 }
 
+/// The config of a node that takes no parameters: any parameter given is an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoConfig {}
+
+impl NodeConfig for NoConfig {}
+
 /// The merged parameter tree of one node.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Params {

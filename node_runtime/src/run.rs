@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use crate::args::RosArgs;
 use crate::logging;
 use crate::node::RosNode;
+use crate::params::NodeConfig;
 
 /// Resolves when the process is asked to stop (Ctrl-C or SIGTERM).
 pub async fn shutdown_signal() {
@@ -32,11 +33,13 @@ pub async fn shutdown_signal() {
     }
 }
 
-/// Runs a node: `body` gets the node and the non-ROS arguments. Exit status 0 on a clean stop,
-/// 2 for bad arguments or configuration, 1 when the body fails.
-pub fn run_node<F, Fut, E>(default_name: &str, body: F) -> ExitCode
+/// Runs a node: `body` gets the node, its validated config (from parameter files and `-p`
+/// overrides) and the non-ROS arguments. Exit status 0 on a clean stop, 2 for bad arguments or
+/// configuration (the message names the key), 1 when the body fails.
+pub fn run_node<C, F, Fut, E>(default_name: &str, body: F) -> ExitCode
 where
-    F: FnOnce(RosNode, Vec<String>) -> Fut,
+    C: NodeConfig,
+    F: FnOnce(RosNode, C, Vec<String>) -> Fut,
     Fut: Future<Output = Result<(), E>>,
     E: std::fmt::Display,
 {
@@ -65,9 +68,16 @@ where
         };
         sink.connect(node.logging_handle(), node.clock(), node.logger_name());
         let name = node.fully_qualified_name();
+        let config: C = match node.config() {
+            Ok(c) => c,
+            Err(e) => {
+                tracing::error!("{e}");
+                return ExitCode::from(2);
+            }
+        };
         tracing::info!(node = %name, "started");
         tokio::select! {
-            r = body(node, rest) => match r {
+            r = body(node, config, rest) => match r {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     tracing::error!(node = %name, "{e}");

@@ -1,79 +1,112 @@
-//! A test peer: publishes the fixture PointCloud2 and StateEstimate over DDS, or receives them and
-//! checks every value against the fixture. Exit status 0 only when everything matched.
+//! A test peer built like every node (`run_node`, parameters, remapping, `/rosout`):
 //!
-//! `dds_probe publish [--times N] [--rate HZ]` and `dds_probe receive [--timeout-s S]`;
-//! the domain comes from ROS_DOMAIN_ID as for any node.
+//! - `dds_probe publish --ros-args -p times:=N -p rate_hz:=HZ`: publishes the fixture PointCloud2
+//!   and StateEstimate;
+//! - `dds_probe receive --ros-args -p timeout_s:=S`: receives both, checks every value against the
+//!   fixture, logs what it got (stderr and `/rosout`) and prints it; exit status 0 only on a match;
+//! - `dds_probe clock --ros-args -p use_sim_time:=true`: waits for `/clock` and prints the node's time.
 
+use std::process::ExitCode;
 use std::time::Duration;
 
-use anyhow::{bail, Context};
-use clap::{Parser, Subcommand};
+use anyhow::{anyhow, bail, Context};
 use msgs::topics;
-use node_runtime::{RosArgs, RosNode};
+use node_runtime::{run_node, NodeConfig, RosNode};
 use robopack_tests::Fixture;
+use serde::Deserialize;
 
-#[derive(Parser)]
-struct Cli {
-    #[command(subcommand)]
-    mode: Mode,
+#[derive(Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct ProbeConfig {
+    times: usize,
+    rate_hz: f64,
+    timeout_s: f64,
 }
 
-#[derive(Subcommand)]
-enum Mode {
-    Publish {
-        #[arg(long, default_value_t = 40)]
-        times: usize,
-        #[arg(long, default_value_t = 10.0)]
-        rate: f64,
-    },
-    Receive {
-        #[arg(long, default_value_t = 30.0)]
-        timeout_s: f64,
-    },
+impl Default for ProbeConfig {
+    fn default() -> Self {
+        ProbeConfig { times: 40, rate_hz: 10.0, timeout_s: 30.0 }
+    }
 }
 
-async fn publish(times: usize, rate: f64) -> anyhow::Result<()> {
-    let mut node = RosNode::new("dds_probe_publisher", &RosArgs::default())?;
+impl NodeConfig for ProbeConfig {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(format!("rate_hz must be a positive number, got {}", self.rate_hz));
+        }
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return Err(format!("timeout_s must be a positive number, got {}", self.timeout_s));
+        }
+        Ok(())
+    }
+}
+
+async fn publish(mut node: RosNode, c: ProbeConfig) -> anyhow::Result<()> {
     let f = Fixture::standard();
     let particles = node.publisher(&topics::PARTICLES)?;
     let estimates = node.publisher(&topics::STATE_ESTIMATE)?;
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate));
-    for _ in 0..times {
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / c.rate_hz));
+    for _ in 0..c.times {
         tick.tick().await;
-        particles.async_publish(f.particles()).await.map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        estimates.async_publish(f.estimate()).await.map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        particles.async_publish(f.particles()).await.map_err(|e| anyhow!("{e:?}"))?;
+        estimates.async_publish(f.estimate()).await.map_err(|e| anyhow!("{e:?}"))?;
     }
     tokio::time::sleep(Duration::from_millis(500)).await;
     Ok(())
 }
 
-async fn receive(timeout: Duration) -> anyhow::Result<()> {
-    let mut node = RosNode::new("dds_probe_receiver", &RosArgs::default())?;
+async fn receive(mut node: RosNode, c: ProbeConfig) -> anyhow::Result<()> {
     let f = Fixture::standard();
     let particles = node.subscription(&topics::PARTICLES)?;
     let estimates = node.subscription(&topics::STATE_ESTIMATE)?;
     let both = async {
-        let (cloud, _) = particles.async_take().await.map_err(|e| anyhow::anyhow!("particles: {e:?}"))?;
-        let (est, _) = estimates.async_take().await.map_err(|e| anyhow::anyhow!("estimate: {e:?}"))?;
+        let (cloud, _) = particles.async_take().await.map_err(|e| anyhow!("particles: {e:?}"))?;
+        let (est, _) = estimates.async_take().await.map_err(|e| anyhow!("estimate: {e:?}"))?;
         anyhow::Ok((cloud, est))
     };
-    let (cloud, est) = tokio::time::timeout(timeout, both).await.context("nothing received before the timeout")??;
+    let (cloud, est) = tokio::time::timeout(Duration::from_secs_f64(c.timeout_s), both)
+        .await
+        .context("nothing received before the timeout")??;
     if let Err(e) = f.check_particles(&cloud) {
         bail!("/robopack/particles differs from the fixture: {e}");
     }
     if let Err(e) = f.check_estimate(&est) {
         bail!("/robopack/state_estimate differs from the fixture: {e}");
     }
-    println!("received particles: {} points, fields {:?}", cloud.len(), cloud.field_names());
-    println!("received state estimate: step {}, {} physics values", est.step, est.physics.len());
+    let summary = format!(
+        "received particles: {} points, fields {:?}; received state estimate: step {}, {} physics values",
+        cloud.len(),
+        cloud.field_names(),
+        est.step,
+        est.physics.len()
+    );
+    tracing::info!("{summary}");
+    println!("{summary}");
+    // Keep the node up a moment so that /rosout readers get the record.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
     Ok(())
 }
 
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() -> anyhow::Result<()> {
-    node_runtime::logging::init(Some("warn"));
-    match Cli::parse().mode {
-        Mode::Publish { times, rate } => publish(times, rate).await,
-        Mode::Receive { timeout_s } => receive(Duration::from_secs_f64(timeout_s)).await,
+async fn clock(node: RosNode, c: ProbeConfig) -> anyhow::Result<()> {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(c.timeout_s);
+    while node.now().as_nanos() == 0 {
+        if tokio::time::Instant::now() > deadline {
+            bail!("no /clock message within {} s", c.timeout_s);
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
     }
+    let t = node.now();
+    println!("sim time: {}.{:09}", t.sec, t.nanosec);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    run_node("dds_probe", |node, config: ProbeConfig, args| async move {
+        match args.first().map(String::as_str) {
+            Some("publish") => publish(node, config).await,
+            Some("receive") => receive(node, config).await,
+            Some("clock") => clock(node, config).await,
+            other => Err(anyhow!("mode must be publish, receive or clock, got {other:?}")),
+        }
+    })
 }
