@@ -18,6 +18,7 @@ pub mod pointcloud;
 pub mod qos;
 pub mod registry;
 pub mod topics;
+pub mod type_hash;
 pub mod yaml;
 mod uint8_array;
 
@@ -67,6 +68,13 @@ pub struct ConstantSpec {
     pub value: String,
 }
 
+/// Types are identified by name (comparing the function pointers would mean nothing).
+impl PartialEq for MessageType {
+    fn eq(&self, other: &Self) -> bool {
+        self.type_name == other.type_name
+    }
+}
+
 /// A type as it is spelled in a `.msg` file. Messages spell themselves `pkg/Type`.
 pub trait RosType {
     fn ros_type() -> String;
@@ -74,13 +82,15 @@ pub trait RosType {
     fn collect_message_types(_out: &mut Vec<MessageType>) {}
 }
 
-/// A message type known at run time: its name and its `.msg` text.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A message type known at run time: its name, its `.msg` text and its fields.
+#[derive(Debug, Clone, Copy)]
 pub struct MessageType {
     /// `pkg/msg/Type`.
     pub type_name: &'static str,
     /// The `.msg` (or `.srv` part) text this struct mirrors.
     pub definition: &'static str,
+    /// Its fields, as [`RosMessage::fields`] gives them.
+    pub fields: fn() -> Vec<FieldSpec>,
 }
 
 /// A ROS 2 message: a serde struct whose field order is its CDR layout.
@@ -104,6 +114,10 @@ pub trait RosMessage:
     /// DDS type name, as rmw implementations register it: `pkg::msg::dds_::Type_`.
     fn dds_type_name() -> String {
         format!("{}::{}::dds_::{}_", Self::PACKAGE, Self::KIND, Self::NAME)
+    }
+    /// The REP-2016 type hash (`RIHS01_...`), as Jazzy puts it in bags and discovery data.
+    fn type_hash() -> String {
+        type_hash::rihs01::<Self>()
     }
     /// The definition with every nested type appended, as rosbag2 stores it in MCAP schemas.
     fn full_definition() -> String {

@@ -48,6 +48,7 @@ macro_rules! ros_message {
                 let me = $crate::MessageType {
                     type_name: <$name as $crate::RosMessage>::TYPE_NAME,
                     definition: <$name as $crate::RosMessage>::definition(),
+                    fields: <$name as $crate::RosMessage>::fields,
                 };
                 if out.contains(&me) {
                     return;

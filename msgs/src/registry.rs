@@ -118,6 +118,19 @@ impl MessageVisitor for DdsName {
     }
 }
 
+struct TypeHash;
+impl MessageVisitor for TypeHash {
+    type Output = String;
+    fn visit<M: RosMessage>(self) -> String {
+        M::type_hash()
+    }
+}
+
+/// The REP-2016 type hash (`RIHS01_...`).
+pub fn type_hash(type_name: &str) -> Result<String, MsgError> {
+    visit(type_name, TypeHash)
+}
+
 /// Decodes a CDR payload (with encapsulation header) of the named type into a YAML value.
 pub fn cdr_to_yaml(type_name: &str, payload: &[u8]) -> Result<serde_yaml::Value, MsgError> {
     visit(type_name, CdrToYaml(payload))?
