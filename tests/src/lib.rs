@@ -143,3 +143,39 @@ pub fn command(program: impl AsRef<std::ffi::OsStr>, domain: u16) -> Command {
     c.env("ROS_DOMAIN_ID", domain.to_string()).stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
     c
 }
+
+/// One message of every registered message type (service halves excepted: they never travel on
+/// topics), as (topic, type, YAML), with non-default values in
+/// every field kind (nested types, sequences, fixed arrays, byte blobs, constants' values).
+pub fn sample_messages_yaml() -> Vec<(&'static str, &'static str, &'static str)> {
+    vec![
+        ("/sample/time", "builtin_interfaces/msg/Time", "{sec: 1734000000, nanosec: 999999999}"),
+        ("/sample/duration", "builtin_interfaces/msg/Duration", "{sec: -3, nanosec: 250000000}"),
+        ("/sample/header", "std_msgs/msg/Header", "{stamp: {sec: 5, nanosec: 6}, frame_id: panda_link0}"),
+        ("/sample/string", "std_msgs/msg/String", "{data: 'touch tells what vision cannot'}"),
+        ("/sample/float32", "std_msgs/msg/Float32", "{data: -0.125}"),
+        ("/sample/dimension", "std_msgs/msg/MultiArrayDimension", "{label: rows, size: 3, stride: 6}"),
+        ("/sample/layout", "std_msgs/msg/MultiArrayLayout", "{dim: [{label: rows, size: 2, stride: 6}, {label: cols, size: 3, stride: 3}], data_offset: 1}"),
+        ("/bubble_1/force", "std_msgs/msg/Float32MultiArray", "{layout: {dim: [{label: force, size: 7, stride: 7}]}, data: [0.5, -1.25, 0, 0, 0, 0, 3.5]}"),
+        ("/sample/point", "geometry_msgs/msg/Point", "{x: 0.1, y: -0.2, z: 0.3}"),
+        ("/sample/vector3", "geometry_msgs/msg/Vector3", "{x: 1.5, y: 0, z: -2.5}"),
+        ("/sample/quaternion", "geometry_msgs/msg/Quaternion", "{x: 0, y: 0, z: 0.7071067811865476, w: 0.7071067811865476}"),
+        ("/sample/pose", "geometry_msgs/msg/Pose", "{position: {x: 0.45, y: 0.05, z: 0.2}, orientation: {x: 1.0, w: 0.0}}"),
+        ("/franka_robot_state_broadcaster/current_pose", "geometry_msgs/msg/PoseStamped", "{header: {stamp: {sec: 7, nanosec: 8}, frame_id: panda_link0}, pose: {position: {x: 0.5, y: -0.1, z: 0.25}, orientation: {x: 1.0, w: 0.0}}}"),
+        ("/sample/transform", "geometry_msgs/msg/Transform", "{translation: {x: 0.3, y: 0.4}, rotation: {z: 1.0, w: 0.0}}"),
+        ("/sample/transform_stamped", "geometry_msgs/msg/TransformStamped", "{header: {frame_id: panda_link0}, child_frame_id: cam_0_color_optical_frame, transform: {translation: {x: 1.0}}}"),
+        ("/cam_0/color/image_raw", "sensor_msgs/msg/Image", "{header: {stamp: {sec: 9}, frame_id: cam_0}, height: 2, width: 2, encoding: rgb8, step: 6, data: [255, 0, 0, 0, 255, 0, 0, 0, 255, 10, 20, 30]}"),
+        ("/sample/roi", "sensor_msgs/msg/RegionOfInterest", "{x_offset: 10, y_offset: 20, height: 30, width: 40, do_rectify: true}"),
+        ("/cam_0/color/camera_info", "sensor_msgs/msg/CameraInfo", "{header: {frame_id: cam_0}, height: 240, width: 320, distortion_model: plumb_bob, d: [0.1, -0.05, 0, 0, 0], k: [300, 0, 160, 0, 300, 120, 0, 0, 1], r: [1, 0, 0, 0, 1, 0, 0, 0, 1], p: [300, 0, 160, 0, 0, 300, 120, 0, 0, 0, 1, 0], roi: {width: 320, height: 240}}"),
+        ("/sample/point_field", "sensor_msgs/msg/PointField", "{name: object, offset: 12, datatype: 6, count: 1}"),
+        ("/sample/cloud", "sensor_msgs/msg/PointCloud2", "{header: {frame_id: panda_link0}, height: 1, width: 2, fields: [{name: x, offset: 0, datatype: 7, count: 1}], point_step: 4, row_step: 8, data: [0, 0, 128, 63, 0, 0, 0, 64], is_dense: true}"),
+        ("/tf_static", "tf2_msgs/msg/TFMessage", "{transforms: [{header: {frame_id: panda_link0}, child_frame_id: cam_0, transform: {translation: {x: 1.0, y: 0.0, z: 0.5}}}, {header: {frame_id: panda_link0}, child_frame_id: cam_1, transform: {translation: {x: -1.0}, rotation: {z: 1.0, w: 0.0}}}]}"),
+        ("/clock", "rosgraph_msgs/msg/Clock", "{clock: {sec: 100, nanosec: 5}}"),
+        ("/rosout", "rcl_interfaces/msg/Log", "{stamp: {sec: 3}, level: 30, name: tactile_encoder, msg: 'bubble 2 stopped publishing', file: ros.rs, function: run, line: 42}"),
+        ("/sample/action_step", "robopack_msgs/msg/ActionStep", "{displacement_m: {x: 0.004, y: -0.003}, yaw_change_rad: 0.01}"),
+        ("/robopack/action", "robopack_msgs/msg/ExecutedAction", "{header: {stamp: {sec: 11}, frame_id: panda_link0}, step: 4, executed: {displacement_m: {x: 0.0059}}, commanded: {displacement_m: {x: 0.006}, yaw_change_rad: 0.0}}"),
+        ("/robopack/state_estimate", "robopack_msgs/msg/StateEstimate", "{header: {frame_id: panda_link0}, step: 4, particles: {height: 1, width: 1, fields: [{name: x, offset: 0, datatype: 7, count: 1}], point_step: 4, row_step: 4, data: [0, 0, 0, 63]}, num_objects: 1, physics_dim: 2, physics: [0.25, -0.75]}"),
+        ("/robopack/goal", "robopack_msgs/msg/Goal", "{task: 1, region_min: {x: 0.4, y: -0.1}, region_max: {x: 0.6, y: 0.1, z: 0.1}}"),
+        ("/robopack/plan", "robopack_msgs/msg/ActionPlan", "{estimate_step: 4, steps: [{displacement_m: {x: 0.006}}, {displacement_m: {y: 0.006}, yaw_change_rad: -0.02}], steps_to_execute: 1, predicted_cost: 0.0125}"),
+    ]
+}
