@@ -4,10 +4,12 @@
 //! - `robopack echo TOPIC [--type T] [--count N] [--qos sensor|reliable|latched]`;
 //! - `robopack pub TOPIC TYPE 'YAML' [--rate HZ] [--times N]`;
 //! - `robopack interfaces list | show TYPE`: the message types it knows;
-//! - `robopack launch FILE`: start a launch description's processes and stop them together.
+//! - `robopack launch FILE`: start a launch description's processes and stop them together;
+//! - `robopack bag info | record | play`: rosbag2-compatible bags.
 //!
 //! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
 
+mod bag;
 mod launch;
 mod topic;
 mod yaml_view;
@@ -62,6 +64,11 @@ enum Command {
     Echo(EchoArgs),
     /// Publish a message given as YAML.
     Pub(PubArgs),
+    /// Bag tools (rosbag2-compatible MCAP): info, record, play.
+    Bag {
+        #[command(subcommand)]
+        command: BagCommand,
+    },
     /// Start the processes of a launch description (YAML) and stop them together.
     Launch {
         /// e.g. launch_scripts/sim_demo.launch.yaml
@@ -87,6 +94,48 @@ enum TopicCommand {
     },
     Echo(EchoArgs),
     Pub(PubArgs),
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Topics, types, message counts and duration of a bag (directory or .mcap file).
+    Info { bag: std::path::PathBuf },
+    /// Record topics into a new bag directory.
+    Record {
+        /// Output bag directory (must not exist).
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        /// Topics to record.
+        topics: Vec<String>,
+        /// Record every topic discovered.
+        #[arg(short, long)]
+        all: bool,
+        /// Stop after this many seconds (default: until Ctrl-C).
+        #[arg(long)]
+        duration_s: Option<f64>,
+        /// Write uncompressed chunks.
+        #[arg(long)]
+        no_compression: bool,
+    },
+    /// Play a bag back at its recorded timing.
+    Play {
+        bag: std::path::PathBuf,
+        /// Playback speed factor.
+        #[arg(short, long, default_value_t = 1.0)]
+        rate: f64,
+        /// Start again at the end.
+        #[arg(short, long = "loop")]
+        looped: bool,
+        /// Play only these topics.
+        #[arg(long, num_args = 1..)]
+        topics: Vec<String>,
+        /// Publish the bag time on /clock at this rate, Hz (40 when given without a value).
+        #[arg(long, num_args = 0..=1, default_missing_value = "40")]
+        clock: Option<f64>,
+        /// Wait this long after start-up before the first message, seconds (lets subscribers match).
+        #[arg(long, default_value_t = 1.0)]
+        delay_s: f64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -209,6 +258,26 @@ async fn publish(a: PubArgs, ros: &RosArgs) -> Result<(), CliError> {
     registry::visit(&a.type_name, p)?.await
 }
 
+async fn record(
+    output: std::path::PathBuf,
+    topics: Vec<String>,
+    all: bool,
+    duration_s: Option<f64>,
+    no_compression: bool,
+    ros: &RosArgs,
+    stop: impl std::future::Future<Output = ()>,
+) -> Result<(), CliError> {
+    if topics.is_empty() && !all {
+        return Err(CliError::Usage("name the topics to record, or pass --all".into()));
+    }
+    let duration = duration_s.map(|d| seconds("duration-s", d)).transpose()?;
+    for t in &topics {
+        resolve_topic(t, ros)?;
+    }
+    let args = bag::RecordArgs { output, topics, all, duration, compress: !no_compression };
+    bag::record(cli_node(ros)?, args, stop).await
+}
+
 async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
     match command {
         Command::Echo(a) | Command::Topic { command: TopicCommand::Echo(a) } => echo(a, &ros).await,
@@ -225,6 +294,23 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             Ok(())
         }
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, std::future::pending()).await,
+        Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
+        Command::Bag { command: BagCommand::Record { output, topics, all, duration_s, no_compression } } => {
+            record(output, topics, all, duration_s, no_compression, &ros, std::future::pending()).await
+        }
+        Command::Bag { command: BagCommand::Play { bag, rate, looped, topics, clock, delay_s } } => {
+            if !(rate.is_finite() && rate > 0.0) {
+                return Err(CliError::Usage(format!("--rate must be positive, got {rate}")));
+            }
+            if let Some(hz) = clock {
+                if !(hz.is_finite() && hz > 0.0) {
+                    return Err(CliError::Usage(format!("--clock must be a positive rate in Hz, got {hz}")));
+                }
+            }
+            let delay = seconds("delay-s", delay_s)?;
+            let args = bag::PlayArgs { bag, rate, looped, topics, clock_hz: clock, delay };
+            bag::play(cli_node(&ros)?, args).await
+        }
         Command::Interfaces { command: InterfacesCommand::List } => {
             registry::type_names().iter().for_each(|t| println!("{t}"));
             Ok(())
@@ -261,6 +347,10 @@ fn main() -> ExitCode {
                 Ok(f) => launch::run(f, node_runtime::shutdown_signal()).await,
                 Err(e) => Err(e),
             },
+            // The recorder finishes its bag on a signal; it must not be cancelled either.
+            Command::Bag { command: BagCommand::Record { output, topics, all, duration_s, no_compression } } => {
+                record(output, topics, all, duration_s, no_compression, &ros, node_runtime::shutdown_signal()).await
+            }
             command => tokio::select! {
                 r = run(command, ros) => r,
                 _ = node_runtime::shutdown_signal() => Ok(()),

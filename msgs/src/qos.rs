@@ -44,6 +44,29 @@ impl Qos {
         }
     }
 
+    /// Reads the first profile of rosbag2's `offered_qos_profiles` YAML, in the Jazzy string form
+    /// (`reliability: reliable`) or the older integer form (`reliability: 1`). `None` when the
+    /// text holds no profile.
+    pub fn from_rosbag2_yaml(text: &str) -> Option<Qos> {
+        let v: serde_yaml::Value = serde_yaml::from_str(text).ok()?;
+        let p = v.as_sequence()?.first()?;
+        let field = |k: &str| p.get(k).cloned().unwrap_or(serde_yaml::Value::Null);
+        // Integer forms follow rmw's enums: reliability 1 reliable, 2 best effort; durability
+        // 1 transient local, 2 volatile; 0 is "system default" (reliable, volatile).
+        let reliability = match field("reliability") {
+            serde_yaml::Value::String(s) if s == "best_effort" => Reliability::BestEffort,
+            serde_yaml::Value::Number(n) if n.as_u64() == Some(2) => Reliability::BestEffort,
+            _ => Reliability::Reliable,
+        };
+        let durability = match field("durability") {
+            serde_yaml::Value::String(s) if s == "transient_local" => Durability::TransientLocal,
+            serde_yaml::Value::Number(n) if n.as_u64() == Some(1) => Durability::TransientLocal,
+            _ => Durability::Volatile,
+        };
+        let depth = field("depth").as_u64().filter(|d| *d > 0).unwrap_or(10) as u32;
+        Some(Qos { reliability, durability, depth })
+    }
+
     /// The profile as rosbag2 writes it in `offered_qos_profiles` (YAML, Jazzy string form).
     pub fn to_rosbag2_yaml(&self) -> String {
         let reliability = match self.reliability {
@@ -59,5 +82,21 @@ impl Qos {
             "- history: keep_last\n  depth: {}\n  reliability: {reliability}\n  durability: {durability}\n  deadline:{infinite}\n  lifespan:{infinite}\n  liveliness: automatic\n  liveliness_lease_duration:{infinite}\n  avoid_ros_namespace_conventions: false",
             self.depth
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rosbag2_qos_round_trip_and_integer_form() {
+        for q in [SENSOR_DATA, RELIABLE, LATCHED] {
+            assert_eq!(Qos::from_rosbag2_yaml(&q.to_rosbag2_yaml()), Some(q));
+        }
+        // From a Humble-era bag: reliability 1 (reliable), durability 1 (transient local), depth 0.
+        let old = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 1\n";
+        assert_eq!(Qos::from_rosbag2_yaml(old), Some(Qos { depth: 10, ..LATCHED }));
+        assert_eq!(Qos::from_rosbag2_yaml(""), None);
     }
 }

@@ -91,6 +91,29 @@ pub const EQUILIBRIUM_POSE: Topic<PoseStamped> =
 pub const CURRENT_POSE: Topic<PoseStamped> =
     Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
 
+/// The QoS a topic of the graph is published with, by name: what recorders and players use for
+/// topics they know only by name. Unknown topics get best effort, which matches any publisher.
+pub fn qos_for(name: &str) -> Qos {
+    let known: [(&str, Qos); 11] = [
+        ("/tf_static", TF_STATIC.qos),
+        ("/clock", CLOCK.qos),
+        ("/rosout", ROSOUT.qos),
+        ("/robopack/particles", PARTICLES.qos),
+        ("/robopack/tactile", TACTILE.qos),
+        ("/robopack/action", ACTION.qos),
+        ("/robopack/state_estimate", STATE_ESTIMATE.qos),
+        ("/robopack/goal", GOAL.qos),
+        ("/robopack/plan", PLAN.qos),
+        ("/cartesian_impedance_example_controller/equilibrium_pose", EQUILIBRIUM_POSE.qos),
+        ("/franka_robot_state_broadcaster/current_pose", CURRENT_POSE.qos),
+    ];
+    if let Some((_, q)) = known.iter().find(|(n, _)| *n == name) {
+        return *q;
+    }
+    // Cameras, bubbles and ground truth are sensor streams.
+    qos::SENSOR_DATA
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,5 +123,29 @@ mod tests {
         assert_eq!(camera_depth(2).name, "/cam_2/aligned_depth_to_color/image_raw");
         assert_eq!(bubble_force(1).name, "/bubble_1/force");
         assert_eq!(PARTICLES.type_name(), "sensor_msgs/msg/PointCloud2");
+    }
+
+    #[test]
+    fn qos_by_name() {
+        assert_eq!(qos_for("/tf_static"), qos::LATCHED);
+        assert_eq!(qos_for("/robopack/plan"), qos::RELIABLE);
+        assert_eq!(qos_for("/cam_3/masks"), qos::SENSOR_DATA);
+        // The table spells the constants' names; every one must agree with its constant.
+        let constants = [
+            (TF_STATIC.name.to_string(), TF_STATIC.qos),
+            (CLOCK.name.to_string(), CLOCK.qos),
+            (ROSOUT.name.to_string(), ROSOUT.qos),
+            (PARTICLES.name.to_string(), PARTICLES.qos),
+            (TACTILE.name.to_string(), TACTILE.qos),
+            (ACTION.name.to_string(), ACTION.qos),
+            (STATE_ESTIMATE.name.to_string(), STATE_ESTIMATE.qos),
+            (GOAL.name.to_string(), GOAL.qos),
+            (PLAN.name.to_string(), PLAN.qos),
+            (EQUILIBRIUM_POSE.name.to_string(), EQUILIBRIUM_POSE.qos),
+            (CURRENT_POSE.name.to_string(), CURRENT_POSE.qos),
+        ];
+        for (name, q) in constants {
+            assert_eq!(qos_for(&name), q, "{name}");
+        }
     }
 }
