@@ -1,0 +1,386 @@
+//! The physics world (rapier, deterministic mode): table, box with its hidden mass distribution,
+//! a rod held compliantly by the end effector through a spring-damper grip that can slip, and a
+//! simulated Cartesian impedance controller that moves the end effector toward a commanded pose
+//! at a clamped speed.
+//!
+//! Simplified, and said so: the Soft-Bubbles are not simulated as membranes in the physics; the
+//! grip is a 6-DoF spring-damper between end effector and rod (the bubbles' compliance) with a
+//! slip limit, and the membranes' depth and flow are rendered from the rod's pose relative to the
+//! grip ([`crate::bubble`]).
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+use crate::scene::*;
+
+/// Grip compliance (the bubbles) and slip limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GripConfig {
+    pub linear_stiffness_n_m: f32,
+    pub linear_damping_n_s_m: f32,
+    pub angular_stiffness_nm_rad: f32,
+    pub angular_damping_nm_s_rad: f32,
+    /// Beyond this deflection the rod slides in the grip instead of stretching the spring.
+    pub slip_m: f32,
+    pub slip_rad: f32,
+}
+
+impl Default for GripConfig {
+    fn default() -> Self {
+        GripConfig {
+            linear_stiffness_n_m: 500.0,
+            linear_damping_n_s_m: 6.0,
+            angular_stiffness_nm_rad: 0.8,
+            angular_damping_nm_s_rad: 0.01,
+            slip_m: 0.008,
+            slip_rad: 0.3,
+        }
+    }
+}
+
+/// The simulated impedance controller's limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    pub max_speed_m_s: f32,
+    pub max_yaw_rate_rad_s: f32,
+    /// Workspace box the target is clamped to (base frame, metres).
+    pub workspace_min: [f32; 3],
+    pub workspace_max: [f32; 3],
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            max_speed_m_s: 0.05,
+            max_yaw_rate_rad_s: 0.5,
+            workspace_min: [0.15, -0.45, EE_PUSH_HEIGHT_M - 0.005],
+            workspace_max: [0.85, 0.45, 0.45],
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldConfig {
+    pub dt_s: f32,
+    pub table_friction: f32,
+    pub box_friction: f32,
+    pub grip: GripConfig,
+    pub controller: ControllerConfig,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        WorldConfig { dt_s: 1.0 / 240.0, table_friction: 0.35, box_friction: 0.4, grip: GripConfig::default(), controller: ControllerConfig::default() }
+    }
+}
+
+/// A commanded end-effector pose: position and yaw (the gripper points down, as in the paper).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EeTarget {
+    pub position: Vector3<f32>,
+    pub yaw_rad: f32,
+}
+
+/// The rapier world of one episode.
+pub struct World {
+    config: WorldConfig,
+    box_config: BoxConfig,
+    gravity: Vector3<f32>,
+    params: IntegrationParameters,
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    ccd: CCDSolver,
+    ee: RigidBodyHandle,
+    rod: RigidBodyHandle,
+    box_body: RigidBodyHandle,
+    loose: Vec<RigidBodyHandle>,
+    grip: ImpulseJointHandle,
+    /// The grip's rest pose of the rod in the end-effector frame (moves when the rod slips).
+    grip_rest: Isometry3<f32>,
+    ee_pose: Isometry3<f32>,
+    ee_yaw: f32,
+    target: EeTarget,
+    steps: u64,
+}
+
+const GROUP_TABLE: Group = Group::GROUP_1;
+const GROUP_BOX: Group = Group::GROUP_2;
+const GROUP_ROD: Group = Group::GROUP_3;
+const GROUP_LOOSE: Group = Group::GROUP_4;
+
+/// The end effector pointing down with `yaw` about the base z axis.
+pub fn ee_rotation(yaw: f32) -> UnitQuaternion<f32> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+}
+
+impl World {
+    /// A world with the box (configuration `box_config`) at `box_pose_xy_yaw` on the table and the
+    /// end effector at `ee_start`.
+    pub fn box_pushing(config: WorldConfig, box_config: BoxConfig, box_pose_xy_yaw: [f32; 3], ee_start: EeTarget) -> World {
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut joints = ImpulseJointSet::new();
+
+        // Table: a fixed slab whose top is z = 0.
+        let table = bodies.insert(RigidBodyBuilder::fixed().translation(vector![0.5, 0.0, -0.05]));
+        colliders.insert_with_parent(
+            ColliderBuilder::cuboid(1.0, 1.0, 0.05)
+                .friction(config.table_friction)
+                .collision_groups(InteractionGroups::new(GROUP_TABLE, GROUP_BOX | GROUP_ROD | GROUP_LOOSE)),
+            table,
+            &mut bodies,
+        );
+
+        // Box: a hollow shell with fixed weights (no collisions, mass only) or loose pieces.
+        let [hx, hy, hz] = BOX_HALF_EXTENTS;
+        let [bx, by, byaw] = box_pose_xy_yaw;
+        let box_iso = Isometry3::from_parts(Translation3::new(bx, by, hz + 0.0005), ee_rotation(byaw));
+        let box_body = bodies.insert(RigidBodyBuilder::dynamic().position(box_iso).ccd_enabled(true).can_sleep(false));
+        let w = BOX_WALL_M / 2.0;
+        let walls = [
+            ([0.0, 0.0, -hz + w], [hx, hy, w]),
+            ([0.0, 0.0, hz - w], [hx, hy, w]),
+            ([0.0, hy - w, 0.0], [hx, w, hz]),
+            ([0.0, -hy + w, 0.0], [hx, w, hz]),
+            ([hx - w, 0.0, 0.0], [w, hy, hz]),
+            ([-hx + w, 0.0, 0.0], [w, hy, hz]),
+        ];
+        let shell_volume: f32 = walls.iter().map(|(_, h)| 8.0 * h[0] * h[1] * h[2]).sum();
+        for (c, h) in walls {
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(h[0], h[1], h[2])
+                    .translation(vector![c[0], c[1], c[2]])
+                    .density(BOX_SHELL_MASS_KG / shell_volume)
+                    .friction(config.box_friction)
+                    .collision_groups(InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_LOOSE)),
+                box_body,
+                &mut bodies,
+            );
+        }
+        for (c, half, mass) in box_config.weights() {
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(half, half, half)
+                    .translation(vector![c[0], c[1], c[2]])
+                    .mass(mass)
+                    .collision_groups(InteractionGroups::none()),
+                box_body,
+                &mut bodies,
+            );
+        }
+        let mut loose = Vec::new();
+        for (i, (half, mass)) in box_config.loose_contents().into_iter().enumerate() {
+            let (col, row) = ((i % 3) as f32 - 1.0, (i / 3) as f32 - 0.5);
+            let local = Point3::new(col * 0.05, row * 0.04, -hz + BOX_WALL_M + half + 0.001);
+            let p = box_iso * local;
+            let h = bodies.insert(RigidBodyBuilder::dynamic().translation(p.coords).rotation(box_iso.rotation.scaled_axis()).can_sleep(false));
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(half, half, half)
+                    .mass(mass)
+                    .friction(0.3)
+                    .collision_groups(InteractionGroups::new(GROUP_LOOSE, GROUP_BOX | GROUP_LOOSE)),
+                h,
+                &mut bodies,
+            );
+            loose.push(h);
+        }
+
+        // End effector (kinematic, no collider) and the rod on a spring-damper grip.
+        let ee_pose = Isometry3::from_parts(Translation3::from(ee_start.position), ee_rotation(ee_start.yaw_rad));
+        let ee = bodies.insert(RigidBodyBuilder::kinematic_position_based().position(ee_pose));
+        let grip_rest = Isometry3::translation(0.0, 0.0, -ROD_GRIP_OFFSET_M);
+        let rod = bodies.insert(RigidBodyBuilder::dynamic().position(ee_pose * grip_rest).ccd_enabled(true).angular_damping(0.5).can_sleep(false));
+        colliders.insert_with_parent(
+            ColliderBuilder::capsule_z(ROD_HALF_LENGTH_M, ROD_RADIUS_M)
+                .mass(ROD_MASS_KG)
+                .friction(0.5)
+                .collision_groups(InteractionGroups::new(GROUP_ROD, GROUP_TABLE | GROUP_BOX)),
+            rod,
+            &mut bodies,
+        );
+        let g = config.grip;
+        let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
+            .local_frame1(Isometry3::identity())
+            .local_frame2(grip_rest.inverse())
+            .build();
+        for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
+            joint.set_motor_model(axis, MotorModel::ForceBased);
+            joint.set_motor_position(axis, 0.0, g.linear_stiffness_n_m, g.linear_damping_n_s_m);
+        }
+        for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+            joint.set_motor_model(axis, MotorModel::ForceBased);
+            joint.set_motor_position(axis, 0.0, g.angular_stiffness_nm_rad, g.angular_damping_nm_s_rad);
+        }
+        let grip = joints.insert(ee, rod, joint, true);
+
+        let params = IntegrationParameters { dt: config.dt_s, ..IntegrationParameters::default() };
+        World {
+            config,
+            box_config,
+            gravity: vector![0.0, 0.0, -9.81],
+            params,
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies,
+            colliders,
+            joints,
+            multibody_joints: MultibodyJointSet::new(),
+            ccd: CCDSolver::new(),
+            ee,
+            rod,
+            box_body,
+            loose,
+            grip,
+            grip_rest,
+            ee_pose,
+            ee_yaw: ee_start.yaw_rad,
+            target: ee_start,
+            steps: 0,
+        }
+    }
+
+    pub fn box_config(&self) -> BoxConfig {
+        self.box_config
+    }
+
+    pub fn dt_s(&self) -> f32 {
+        self.config.dt_s
+    }
+
+    /// Number of physics steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Sets the impedance controller's target (clamped to the workspace).
+    pub fn command(&mut self, target: EeTarget) {
+        let c = &self.config.controller;
+        let p = Vector3::new(
+            target.position.x.clamp(c.workspace_min[0], c.workspace_max[0]),
+            target.position.y.clamp(c.workspace_min[1], c.workspace_max[1]),
+            target.position.z.clamp(c.workspace_min[2], c.workspace_max[2]),
+        );
+        self.target = EeTarget { position: p, yaw_rad: target.yaw_rad };
+    }
+
+    pub fn target(&self) -> EeTarget {
+        self.target
+    }
+
+    /// One physics step: the controller moves the end effector toward the target at clamped
+    /// speed, the rod follows through the grip spring, the rod slips where the spring would
+    /// stretch past its limit.
+    pub fn step(&mut self) {
+        let dt = self.config.dt_s;
+        let c = self.config.controller;
+        let to_go = self.target.position - self.ee_pose.translation.vector;
+        let max_step = c.max_speed_m_s * dt;
+        let delta = if to_go.norm() > max_step { to_go.normalize() * max_step } else { to_go };
+        let yaw_err = wrap_angle(self.target.yaw_rad - self.ee_yaw);
+        self.ee_yaw += yaw_err.clamp(-c.max_yaw_rate_rad_s * dt, c.max_yaw_rate_rad_s * dt);
+        self.ee_pose = Isometry3::from_parts(Translation3::from(self.ee_pose.translation.vector + delta), ee_rotation(self.ee_yaw));
+        if let Some(ee) = self.bodies.get_mut(self.ee) {
+            ee.set_next_kinematic_position(self.ee_pose);
+        }
+        self.pipeline.step(
+            &self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.joints,
+            &mut self.multibody_joints,
+            &mut self.ccd,
+            None,
+            &(),
+            &(),
+        );
+        self.slip();
+        self.steps += 1;
+    }
+
+    /// Stick-slip: when the rod's deflection from the grip's rest exceeds the slip limits, the
+    /// rest pose moves so that the deflection stays at the limit (the rod has slid in the grip).
+    fn slip(&mut self) {
+        let rel = self.rod_in_ee();
+        let g = self.config.grip;
+        let dev = self.grip_rest.inverse() * rel;
+        let mut t = dev.translation.vector;
+        let mut changed = false;
+        if t.norm() > g.slip_m {
+            t = t.normalize() * g.slip_m;
+            changed = true;
+        }
+        let mut r = dev.rotation;
+        if r.angle() > g.slip_rad {
+            r = UnitQuaternion::from_scaled_axis(r.scaled_axis().normalize() * g.slip_rad);
+            changed = true;
+        }
+        if changed {
+            let kept = Isometry3::from_parts(Translation3::from(t), r);
+            self.grip_rest = rel * kept.inverse();
+            let rest_inv = self.grip_rest.inverse();
+            if let Some(j) = self.joints.get_mut(self.grip) {
+                j.data.set_local_frame2(rest_inv);
+            }
+        }
+    }
+
+    pub fn ee_pose(&self) -> Isometry3<f32> {
+        self.ee_pose
+    }
+
+    pub fn rod_pose(&self) -> Isometry3<f32> {
+        self.bodies.get(self.rod).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
+    }
+
+    pub fn box_pose(&self) -> Isometry3<f32> {
+        self.bodies.get(self.box_body).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
+    }
+
+    pub fn loose_poses(&self) -> Vec<Isometry3<f32>> {
+        self.loose.iter().filter_map(|h| self.bodies.get(*h)).map(|b| *b.position()).collect()
+    }
+
+    /// The rod's pose in the end-effector frame.
+    pub fn rod_in_ee(&self) -> Isometry3<f32> {
+        self.ee_pose.inverse() * self.rod_pose()
+    }
+
+    /// The grip's current rest pose of the rod in the end-effector frame.
+    pub fn grip_rest(&self) -> Isometry3<f32> {
+        self.grip_rest
+    }
+
+    /// The force the grip spring exerts on the rod, in the end-effector frame (N).
+    pub fn grip_force_ee(&self) -> Vector3<f32> {
+        let dev = self.grip_rest.inverse() * self.rod_in_ee();
+        -(self.grip_rest.rotation * dev.translation.vector) * self.config.grip.linear_stiffness_n_m
+    }
+
+    /// The box's linear and angular speed (m/s, rad/s).
+    pub fn box_speed(&self) -> (f32, f32) {
+        self.bodies.get(self.box_body).map(|b| (b.linvel().norm(), b.angvel().norm())).unwrap_or((0.0, 0.0))
+    }
+}
+
+/// Wraps an angle to (-pi, pi].
+pub fn wrap_angle(a: f32) -> f32 {
+    let two_pi = std::f32::consts::TAU;
+    let mut x = a % two_pi;
+    if x > std::f32::consts::PI {
+        x -= two_pi;
+    } else if x <= -std::f32::consts::PI {
+        x += two_pi;
+    }
+    x
+}
