@@ -1,0 +1,162 @@
+//! The Soft-Bubble sensors, rendered from the rod's pose in the grip.
+//!
+//! Each bubble is an inflated membrane seen from inside by a depth camera (the real sensor's
+//! D405). At rest the membrane is a dome whose apex is `apex_depth_m` from the camera; the rod,
+//! held between the two bubbles, presses into both. Rendered per pixel:
+//! - depth: the nearer of the rest membrane and the rod surface along the pixel's ray (16UC1, mm);
+//! - flow (32FC2, pixels): membrane points in contact stick to the rod, so they move with the
+//!   rod's motion since the reference frame; the flow is that motion projected into the image,
+//!   weighted by how firmly the point is pressed (0 outside the contact patch);
+//! - force `[fx, fy, 0, 0, 0, 0, max_flow]`: the shear the rod exerts on this bubble (half the
+//!   grip spring's force) in the bubble camera's x, y axes, and the largest flow magnitude.
+//!
+//! Simplified: the membrane does not spread an indentation beyond the contact (no membrane
+//! tension), and there is no sensor noise.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use crate::scene::{BUBBLE_CAMERA_OFFSET_M, ROD_HALF_LENGTH_M, ROD_RADIUS_M};
+use crate::shapes::ray_capsule;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BubbleModel {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f32,
+    pub fy: f32,
+    pub cx: f32,
+    pub cy: f32,
+    /// Camera to membrane apex at rest (the paper inflates to 45 mm).
+    pub apex_depth_m: f32,
+    /// Radius of curvature of the rest dome.
+    pub curvature_radius_m: f32,
+    /// Indentation at which a membrane point counts as fully in contact.
+    pub contact_band_m: f32,
+}
+
+impl Default for BubbleModel {
+    fn default() -> Self {
+        BubbleModel { width: 80, height: 60, fx: 55.0, fy: 55.0, cx: 40.0, cy: 30.0, apex_depth_m: 0.045, curvature_radius_m: 0.06, contact_band_m: 0.0015 }
+    }
+}
+
+/// One bubble's rendered reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BubbleReading {
+    /// Row-major, millimetres.
+    pub depth_mm: Vec<u16>,
+    /// Row-major `(du, dv)` per pixel.
+    pub flow_px: Vec<[f32; 2]>,
+    /// `[fx, fy, 0, 0, 0, 0, max_flow]`.
+    pub force: [f32; 7],
+}
+
+impl BubbleReading {
+    /// Mean flow magnitude over the pixels with any flow, and the largest.
+    pub fn flow_stats(&self) -> (f32, f32) {
+        let mags: Vec<f32> = self.flow_px.iter().map(|f| (f[0] * f[0] + f[1] * f[1]).sqrt()).filter(|m| *m > 1e-6).collect();
+        let max = mags.iter().cloned().fold(0.0, f32::max);
+        let mean = if mags.is_empty() { 0.0 } else { mags.iter().sum::<f32>() / mags.len() as f32 };
+        (mean, max)
+    }
+}
+
+impl BubbleModel {
+    /// The optical frame of bubble `bubble` (1 or 2) in the end-effector frame: bubble 1 sits on
+    /// the +y side of the rod looking toward -y, bubble 2 mirrors it; image y runs along +z.
+    pub fn camera_in_ee(bubble: u8) -> Isometry3<f32> {
+        let (pos, x, z) = if bubble == 1 {
+            (Vector3::new(0.0, BUBBLE_CAMERA_OFFSET_M, 0.0), Vector3::x(), -Vector3::y())
+        } else {
+            (Vector3::new(0.0, -BUBBLE_CAMERA_OFFSET_M, 0.0), -Vector3::x(), Vector3::y())
+        };
+        let y = z.cross(&x);
+        let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+        Isometry3::from_parts(Translation3::from(pos), UnitQuaternion::from_rotation_matrix(&r))
+    }
+
+    /// Depth of the rest membrane along pixel ray `d` (with `d.z = 1`).
+    fn rest_depth(&self, d: &Vector3<f32>) -> f32 {
+        let a = self.apex_depth_m;
+        (a - a * a * (d.x * d.x + d.y * d.y) / (2.0 * self.curvature_radius_m)).max(0.5 * a)
+    }
+
+    fn ray(&self, u: u32, v: u32) -> Vector3<f32> {
+        Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
+    }
+
+    /// Renders bubble `bubble` given the rod's pose in the end-effector frame now and in the
+    /// reference (no-shear) frame, and the grip spring's force on the rod (end-effector frame).
+    pub fn render(&self, bubble: u8, rod_in_ee: &Isometry3<f32>, rod_ref_in_ee: &Isometry3<f32>, grip_force_ee: &Vector3<f32>) -> BubbleReading {
+        let cam = Self::camera_in_ee(bubble);
+        let rod = cam.inverse() * rod_in_ee;
+        let motion = rod * (cam.inverse() * rod_ref_in_ee).inverse();
+        let a = rod * Point3::new(0.0, 0.0, -ROD_HALF_LENGTH_M);
+        let b = rod * Point3::new(0.0, 0.0, ROD_HALF_LENGTH_M);
+        let n = (self.width * self.height) as usize;
+        let (mut depth_mm, mut flow_px) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut max_flow = 0.0f32;
+        for v in 0..self.height {
+            for u in 0..self.width {
+                let d = self.ray(u, v);
+                let rest = self.rest_depth(&d);
+                let hit = ray_capsule(&Point3::origin(), &d, &a, &b, ROD_RADIUS_M).map(|h| h.0).filter(|t| *t < rest);
+                let depth = hit.unwrap_or(rest);
+                depth_mm.push((depth * 1000.0).round() as u16);
+                let press = ((rest - depth) / self.contact_band_m).clamp(0.0, 1.0);
+                let mut f = [0.0f32; 2];
+                if press > 0.0 {
+                    let p = Point3::from(d * rest);
+                    let q = motion * p;
+                    if q.z > 1e-4 {
+                        f = [press * (self.fx * q.x / q.z - self.fx * d.x), press * (self.fy * q.y / q.z - self.fy * d.y)];
+                        max_flow = max_flow.max((f[0] * f[0] + f[1] * f[1]).sqrt());
+                    }
+                }
+                flow_px.push(f);
+            }
+        }
+        // The rod pushes on each bubble with half of what the grip spring pushes on the rod.
+        let on_bubble = cam.rotation.inverse() * (-grip_force_ee * 0.5);
+        let force = [on_bubble.x, on_bubble.y, 0.0, 0.0, 0.0, 0.0, max_flow];
+        BubbleReading { depth_mm, flow_px, force }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rod_at(dx: f32) -> Isometry3<f32> {
+        Isometry3::translation(dx, 0.0, -0.03)
+    }
+
+    #[test]
+    fn rest_contact_indents_and_gives_no_flow() {
+        let m = BubbleModel::default();
+        let r = m.render(1, &rod_at(0.0), &rod_at(0.0), &Vector3::zeros());
+        // The rod surface is 50 - 8 = 42 mm from the camera, inside the 45 mm apex: the centre
+        // pixel sees the rod at 42 mm, the corner sees the rest dome.
+        let centre = (30 * 80 + 40) as usize;
+        assert_eq!(r.depth_mm[centre], 42);
+        assert!(r.depth_mm[0] < 45);
+        // No motion since the reference: flow is zero up to f32 rounding of the reprojection.
+        assert!(r.flow_stats().1 < 1e-4, "{:?}", r.flow_stats());
+    }
+
+    #[test]
+    fn rod_shear_moves_the_contact_patch() {
+        // The rod slides 2 mm along the end effector's x: for bubble 1 (image x = ee x) the flow
+        // in the patch is about fx * 2 mm / 42 mm = 55 * 0.002 / 0.042 = 2.6 px toward +u.
+        let m = BubbleModel::default();
+        let r = m.render(1, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
+        let (_, max) = r.flow_stats();
+        assert!((max - 2.6).abs() < 0.5, "max flow {max}");
+        let centre = (30 * 80 + 40) as usize;
+        assert!(r.flow_px[centre][0] > 1.5 && r.flow_px[centre][1].abs() < 0.1);
+        // Bubble 2 looks the other way: its image x is -ee x, so the flow points to -u.
+        let r2 = m.render(2, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
+        assert!(r2.flow_px[centre][0] < -1.5);
+        assert_eq!(r.force[6], max);
+    }
+}

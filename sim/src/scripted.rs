@@ -1,0 +1,61 @@
+//! Scripted interactions: pushes described the way the paper's macro-actions are (a direction, a
+//! contact point, a length), turned into end-effector waypoints and driven to completion.
+
+use nalgebra::{Isometry3, Vector3};
+
+use crate::episode::{Episode, Sink};
+use crate::scene::{BOX_HALF_EXTENTS, EE_PUSH_HEIGHT_M, ROD_RADIUS_M};
+use crate::world::EeTarget;
+
+/// A straight push of the box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Push {
+    /// Direction of the push in the base frame, radians from +x.
+    pub angle_rad: f32,
+    /// Offset of the contact line from the box centre, perpendicular to the push (metres).
+    pub contact_offset_m: f32,
+    /// How far the end effector travels once in contact (metres).
+    pub length_m: f32,
+}
+
+impl Push {
+    /// Waypoints: above the start, down to push height, through the push, and back up.
+    pub fn waypoints(&self, box_pose: &Isometry3<f32>) -> Vec<EeTarget> {
+        let u = Vector3::new(self.angle_rad.cos(), self.angle_rad.sin(), 0.0);
+        let perp = Vector3::new(-u.y, u.x, 0.0);
+        let (bx, by) = (box_pose.rotation * Vector3::x(), box_pose.rotation * Vector3::y());
+        // The box's extent along the push direction (support distance of the OBB).
+        let reach = BOX_HALF_EXTENTS[0] * u.dot(&bx).abs() + BOX_HALF_EXTENTS[1] * u.dot(&by).abs();
+        let centre = Vector3::new(box_pose.translation.x, box_pose.translation.y, EE_PUSH_HEIGHT_M);
+        let start = centre - u * (reach + ROD_RADIUS_M + 0.03) + perp * self.contact_offset_m;
+        let end = start + u * (0.03 + self.length_m);
+        let up = Vector3::new(0.0, 0.0, 0.06);
+        let at = |p: Vector3<f32>| EeTarget { position: p, yaw_rad: self.angle_rad };
+        vec![at(start + up), at(start), at(end), at(end + up)]
+    }
+}
+
+/// Drives the end effector through `waypoints`, each until it is within 1 mm (or `max_steps`
+/// physics steps have passed). Returns the number of steps taken.
+pub fn run_waypoints<S: Sink>(episode: &mut Episode, waypoints: &[EeTarget], max_steps: u64, sink: &mut S) -> u64 {
+    let mut steps = 0;
+    for w in waypoints {
+        episode.command(*w);
+        let target = episode.world().target();
+        for _ in 0..max_steps {
+            episode.step(sink);
+            steps += 1;
+            if (episode.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
+                break;
+            }
+        }
+    }
+    steps
+}
+
+/// Lets the world run `steps` physics steps with the current target.
+pub fn wait<S: Sink>(episode: &mut Episode, steps: u64, sink: &mut S) {
+    for _ in 0..steps {
+        episode.step(sink);
+    }
+}
