@@ -11,6 +11,7 @@
 
 mod bag;
 mod launch;
+mod sim_tools;
 mod topic;
 mod yaml_view;
 
@@ -68,6 +69,11 @@ enum Command {
     Bag {
         #[command(subcommand)]
         command: BagCommand,
+    },
+    /// Simulated-world tools.
+    Sim {
+        #[command(subcommand)]
+        command: SimCommand,
     },
     /// Start the processes of a launch description (YAML) and stop them together.
     Launch {
@@ -135,6 +141,21 @@ enum BagCommand {
         /// Wait this long after start-up before the first message, seconds (lets subscribers match).
         #[arg(long, default_value_t = 1.0)]
         delay_s: f64,
+    },
+}
+
+#[derive(Subcommand)]
+enum SimCommand {
+    /// Pictures (PNG) of the cameras and bubbles in the middle of a scripted push.
+    Snapshot {
+        /// box_1, box_2, box_3 or box_4.
+        #[arg(long = "box", default_value = "box_1")]
+        box_name: String,
+        #[arg(long, default_value_t = 3)]
+        seed: u64,
+        /// Output directory.
+        #[arg(short, long)]
+        output: std::path::PathBuf,
     },
 }
 
@@ -295,6 +316,12 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         }
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, std::future::pending()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
+        Command::Sim { command: SimCommand::Snapshot { box_name, seed, output } } => {
+            for f in sim_tools::snapshot(&box_name, seed, &output)? {
+                println!("{f}");
+            }
+            Ok(())
+        }
         Command::Bag { command: BagCommand::Record { output, topics, all, duration_s, no_compression } } => {
             record(output, topics, all, duration_s, no_compression, &ros, std::future::pending()).await
         }

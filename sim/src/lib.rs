@@ -17,6 +17,7 @@ pub mod bubble;
 pub mod camera;
 pub mod episode;
 pub mod particles;
+pub mod picture;
 pub mod rng;
 pub mod scripted;
 pub mod scene;
