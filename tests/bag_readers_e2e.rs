@@ -105,3 +105,26 @@ fn the_same_input_gives_the_same_bag_bytes() {
     let (a, b) = (write(), write());
     assert!(a == b, "two writes of the same input differ ({} and {} bytes)", a.len(), b.len());
 }
+
+#[test]
+fn python_readers_decode_the_committed_sim_bags_exactly() {
+    let dir = workspace_root().join("bags/box_pushing");
+    let mut bags: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+    bags.sort();
+    assert_eq!(bags.len(), 4, "one bag per box configuration in {}", dir.display());
+    for bag in bags {
+        let ours = rosbag2::Bag::open(&bag).unwrap().info().unwrap();
+        let out = std::process::Command::new(python()).arg(workspace_root().join("tests/python/read_bag.py")).arg("--summary").arg(&bag).output().unwrap();
+        assert!(out.status.success(), "{}: {}", bag.display(), String::from_utf8_lossy(&out.stderr));
+        let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for t in ours.topics.iter().filter(|t| t.message_count > 0) {
+            let g = &got[&t.name];
+            // Every message decoded by both readers, and rosbags re-encodes each to the stored bytes.
+            for key in ["rosbags", "rosbags_exact", "mcap_ros2"] {
+                assert_eq!(g[key].as_u64(), Some(t.message_count), "{} {}: {key}", bag.display(), t.name);
+            }
+            assert_eq!(g["type"].as_str(), Some(t.type_name.as_str()));
+        }
+        assert!(ours.topics.len() >= 30, "{}: {} topics", bag.display(), ours.topics.len());
+    }
+}

@@ -10,6 +10,7 @@
 //! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
 
 mod bag;
+mod collect;
 mod launch;
 mod sim_tools;
 mod topic;
@@ -69,6 +70,29 @@ enum Command {
     Bag {
         #[command(subcommand)]
         command: BagCommand,
+    },
+    /// Collect interaction data in the simulated world: one bag per episode.
+    Collect {
+        /// box_pushing (dense_packing is not simulated yet).
+        #[arg(long, default_value = "box_pushing")]
+        task: String,
+        #[arg(long, default_value_t = 4)]
+        episodes: usize,
+        /// Seed of the first episode; episode i uses seed + i.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory (bags go in subdirectories named after task, box and seed).
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        /// Pushes per episode.
+        #[arg(long, default_value_t = 4)]
+        pushes: usize,
+        /// Box configurations, cycled over the episodes.
+        #[arg(long, value_delimiter = ',', default_value = "box_1,box_2,box_3,box_4")]
+        boxes: Vec<String>,
+        /// Camera frame rate (the real cameras run at up to 30 Hz; 10 by default).
+        #[arg(long, default_value_t = 10.0)]
+        camera_rate_hz: f64,
     },
     /// Simulated-world tools.
     Sim {
@@ -316,6 +340,17 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         }
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, std::future::pending()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
+        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz } => {
+            let boxes = boxes
+                .iter()
+                .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
+                .collect::<Result<Vec<_>, _>>()?;
+            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz };
+            for dir in collect::collect(&args)? {
+                println!("{}", dir.display());
+            }
+            Ok(())
+        }
         Command::Sim { command: SimCommand::Snapshot { box_name, seed, output } } => {
             for f in sim_tools::snapshot(&box_name, seed, &output)? {
                 println!("{f}");

@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StateEstimate.msg"
   "msg/Goal.msg"
   "msg/ActionPlan.msg"
+  "srv/ResetWorld.srv"
   DEPENDENCIES std_msgs geometry_msgs sensor_msgs
 )
 

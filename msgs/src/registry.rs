@@ -63,6 +63,8 @@ registry!(
     crate::robopack_msgs::StateEstimate,
     crate::robopack_msgs::Goal,
     crate::robopack_msgs::ActionPlan,
+    crate::robopack_msgs::ResetWorld_Request,
+    crate::robopack_msgs::ResetWorld_Response,
 );
 
 /// `pkg/Type` -> `pkg/msg/Type`; `pkg/msg/Type` and `pkg/srv/Type_Request` unchanged.

@@ -1,6 +1,7 @@
 //! robopack_msgs: the project's own messages (interface package in `msgs/robopack_msgs/`).
 
 use crate::geometry_msgs::{Point, Vector3};
+use crate::msg_spec::srv_part;
 use crate::sensor_msgs::PointCloud2;
 use crate::std_msgs::Header;
 
@@ -80,5 +81,30 @@ impl StateEstimate {
             return None;
         }
         self.physics.get(j * d..(j + 1) * d)
+    }
+}
+
+/// The service's type name as ROS spells it.
+pub const RESET_WORLD: &str = "robopack_msgs/srv/ResetWorld";
+
+ros_message! {
+    /// Request of `robopack_msgs/srv/ResetWorld` (the sim world's reset service).
+    #[derive(Default)]
+    #[allow(non_camel_case_types)]
+    pub struct ResetWorld_Request in "robopack_msgs"/"srv",
+        definition = srv_part(include_str!("../robopack_msgs/srv/ResetWorld.srv"), 0), {
+        pub task: String,
+        pub scenario: String,
+        pub seed: u64,
+    }
+}
+
+ros_message! {
+    #[derive(Default)]
+    #[allow(non_camel_case_types)]
+    pub struct ResetWorld_Response in "robopack_msgs"/"srv",
+        definition = srv_part(include_str!("../robopack_msgs/srv/ResetWorld.srv"), 1), {
+        pub success: bool,
+        pub message: String,
     }
 }

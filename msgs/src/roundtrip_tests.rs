@@ -83,4 +83,6 @@ round_trips!(
     state_estimate: crate::robopack_msgs::StateEstimate,
     goal: crate::robopack_msgs::Goal,
     action_plan: crate::robopack_msgs::ActionPlan,
+    reset_world_request: crate::robopack_msgs::ResetWorld_Request,
+    reset_world_response: crate::robopack_msgs::ResetWorld_Response,
 );

@@ -91,10 +91,20 @@ pub const EQUILIBRIUM_POSE: Topic<PoseStamped> =
 pub const CURRENT_POSE: Topic<PoseStamped> =
     Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
 
+/// Ground truth of the simulated world, for evaluation only (no node but evaluation reads it):
+/// the objects' true surface particles (x y z object, fixed correspondence), their poses
+/// (child frames `object_<k>`), and the scenario (YAML text: task, box, seed).
+pub const SIM_PARTICLES: Topic<PointCloud2> = Topic::new("/sim/particles", qos::RELIABLE);
+pub const SIM_OBJECT_POSES: Topic<TFMessage> = Topic::new("/sim/object_poses", qos::RELIABLE);
+pub const SIM_SCENARIO: Topic<crate::std_msgs::String> = Topic::new("/sim/scenario", qos::LATCHED);
+
 /// The QoS a topic of the graph is published with, by name: what recorders and players use for
 /// topics they know only by name. Unknown topics get best effort, which matches any publisher.
 pub fn qos_for(name: &str) -> Qos {
-    let known: [(&str, Qos); 11] = [
+    let known: [(&str, Qos); 14] = [
+        ("/sim/particles", SIM_PARTICLES.qos),
+        ("/sim/object_poses", SIM_OBJECT_POSES.qos),
+        ("/sim/scenario", SIM_SCENARIO.qos),
         ("/tf_static", TF_STATIC.qos),
         ("/clock", CLOCK.qos),
         ("/rosout", ROSOUT.qos),
@@ -143,6 +153,9 @@ mod tests {
             (PLAN.name.to_string(), PLAN.qos),
             (EQUILIBRIUM_POSE.name.to_string(), EQUILIBRIUM_POSE.qos),
             (CURRENT_POSE.name.to_string(), CURRENT_POSE.qos),
+            (SIM_PARTICLES.name.to_string(), SIM_PARTICLES.qos),
+            (SIM_OBJECT_POSES.name.to_string(), SIM_OBJECT_POSES.qos),
+            (SIM_SCENARIO.name.to_string(), SIM_SCENARIO.qos),
         ];
         for (name, q) in constants {
             assert_eq!(qos_for(&name), q, "{name}");

@@ -7,6 +7,7 @@ use std::sync::{Arc, OnceLock};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw};
 use ros2_client::ros2::LogLevel;
 use tracing::field::{Field, Visit};
+use tracing_log::NormalizeEvent;
 use tracing::{Event, Level, Subscriber};
 use tracing_subscriber::layer::{Context, SubscriberExt};
 use tracing_subscriber::util::SubscriberInitExt;
@@ -51,7 +52,9 @@ impl Visit for MessageText {
 
 impl<S: Subscriber> Layer<S> for RosoutLayer {
     fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
-        let meta = event.metadata();
+        // Records bridged from the `log` crate carry their real target in normalised metadata.
+        let normalized = event.normalized_metadata();
+        let meta = normalized.as_ref().unwrap_or_else(|| event.metadata());
         // The middleware's own chatter stays off /rosout, and ros2-client echoes every rosout
         // record back through tracing under its own target, which must not loop.
         let target = meta.target();
@@ -87,10 +90,14 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
 pub fn init(level: Option<&str>) -> RosoutSink {
     let sink = RosoutSink::default();
     let base = level.map(str::to_string).or_else(|| std::env::var("RUST_LOG").ok()).unwrap_or_else(|| "info".into());
-    // Two known-harmless records are silenced: ros2-client warns when ROS_DISTRO is unset (we are
-    // not in a sourced ROS environment, by design), and RustDDS logs an error for each built-in
-    // reader and writer that ros2-client's context drops after the participant, at every exit.
-    let quiet = "rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error,mio=warn";
+    // Known-harmless records are silenced: ros2-client warns when ROS_DISTRO is unset (we are not
+    // in a sourced ROS environment, by design); RustDDS logs an error for each built-in reader and
+    // writer that ros2-client's context drops after the participant, at every exit; ros2-client
+    // echoes each /rosout record back through tracing (a duplicate line); and RustDDS's discovery
+    // reports "inconsistent topic" whenever a real rosgraph_msgs/Clock appears on /clock, because
+    // ros2-client itself declares /clock with the wrong type (builtin_interfaces/Time).
+    let quiet = "rustdds=warn,rustdds::dds::pubsub=off,rustdds::discovery::discovery_db=off,\
+                 ros2_client=warn,ros2_client::distributions=error,ros2_client::rosout=off,mio=warn";
     let filter = EnvFilter::try_new(format!("{base},{quiet}")).unwrap_or_else(|_| EnvFilter::new(format!("info,{quiet}")));
     let _ = tracing_subscriber::registry()
         .with(filter)

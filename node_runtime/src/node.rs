@@ -186,15 +186,25 @@ impl RosNode {
             .map_err(|e| RuntimeError::Dds(format!("subscription to {}: {e:?}", topic.name)))
     }
 
-    /// A std_srvs/Trigger server at `name` (relative names go under the node's namespace,
-    /// `~/x` under the node).
-    pub fn trigger_server(&mut self, name: &str) -> Result<Server<Trigger_Request, Trigger_Response>, RuntimeError> {
+    /// A service server at `name` (relative names go under the node's namespace, `~/x` under the
+    /// node) for the service whose request type is `Req` (`pkg/srv/Name_Request`).
+    pub fn service_server<Req, Resp>(&mut self, name: &str) -> Result<Server<Req, Resp>, RuntimeError>
+    where
+        Req: RosMessage + ros2_client::Message,
+        Resp: RosMessage + ros2_client::Message,
+    {
         let resolved = self.names.resolve(name)?;
         let service = Name::parse(&resolved).map_err(|e| RuntimeError::Dds(format!("service {resolved}: {e:?}")))?;
+        let srv_name = Req::NAME.strip_suffix("_Request").unwrap_or(Req::NAME);
         let q = qos_profile(&qos::RELIABLE);
         self.node
-            .create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new("std_srvs", "Trigger"), q.clone(), q)
+            .create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new(Req::PACKAGE, srv_name), q.clone(), q)
             .map_err(|e| RuntimeError::Dds(format!("service {resolved}: {e:?}")))
+    }
+
+    /// A std_srvs/Trigger server at `name`.
+    pub fn trigger_server(&mut self, name: &str) -> Result<Server<Trigger_Request, Trigger_Response>, RuntimeError> {
+        self.service_server(name)
     }
 
     /// Topics discovered so far (ours and remote), with ROS names and types, sorted.
@@ -211,6 +221,12 @@ impl RosNode {
             .collect();
         out.sort();
         out.dedup();
+        // ros2-client declares its own /clock reader with the wrong type (builtin_interfaces/Time);
+        // where the real rosgraph_msgs/Clock is also there, that artefact is not a topic anyone
+        // publishes and would mislead recorders and `topic list`.
+        if out.iter().any(|t| t.name == "/clock" && t.type_name == "rosgraph_msgs/msg/Clock") {
+            out.retain(|t| !(t.name == "/clock" && t.type_name == "builtin_interfaces/msg/Time"));
+        }
         out
     }
 

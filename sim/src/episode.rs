@@ -8,9 +8,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use msgs::builtin_interfaces::Time;
 use msgs::geometry_msgs::{Pose, PoseStamped, Quaternion, Transform, TransformStamped, Vector3 as RosVector3};
 use msgs::pointcloud::CloudBuilder;
-use msgs::qos;
 use msgs::rosgraph_msgs::Clock;
-use msgs::sensor_msgs::{CameraInfo, Image, PointCloud2, RegionOfInterest};
+use msgs::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
 use msgs::std_msgs::{self, Float32MultiArray, Header};
 use msgs::tf2_msgs::TFMessage;
 use msgs::topics::{self, Topic};
@@ -21,22 +20,11 @@ use crate::camera::{CameraModel, Look, Primitive, Shape};
 use crate::particles::{box_surface_grid, farthest_point_sampling};
 use crate::rng::Rng;
 use crate::scene::*;
-use crate::world::{EeTarget, World, WorldConfig};
+use crate::world::{franka_orientation, EeTarget, World, WorldConfig};
 
 /// Frame names, as franka_ros2 and realsense2_camera name theirs.
 pub const BASE_FRAME: &str = "panda_link0";
 pub const EE_FRAME: &str = "panda_hand_tcp";
-
-/// Ground-truth topics, for evaluation only (no node but evaluation may read them).
-pub fn gt_particles() -> Topic<PointCloud2> {
-    Topic::owned("/sim/particles".into(), qos::RELIABLE)
-}
-pub fn gt_object_poses() -> Topic<TFMessage> {
-    Topic::owned("/sim/object_poses".into(), qos::RELIABLE)
-}
-pub fn gt_scenario() -> Topic<std_msgs::String> {
-    Topic::owned("/sim/scenario".into(), qos::LATCHED)
-}
 
 /// Receives every message an episode produces, typed, with its topic.
 pub trait Sink {
@@ -233,14 +221,16 @@ impl Episode {
                 });
             }
             sink.emit(&topics::TF_STATIC, stamp, TFMessage { transforms });
-            sink.emit(&gt_scenario(), stamp, std_msgs::String { data: format!("task: box_pushing\nbox: {}\nseed: {}\n", c.box_config.name(), c.seed) });
+            sink.emit(&topics::SIM_SCENARIO, stamp, std_msgs::String { data: format!("task: box_pushing\nbox: {}\nseed: {}\n", c.box_config.name(), c.seed) });
             self.tf_sent = true;
         }
         if self.step % c.clock_every == 0 {
             sink.emit(&topics::CLOCK, stamp, Clock { clock: stamp });
         }
         if self.step % c.pose_every == 0 {
-            sink.emit(&topics::CURRENT_POSE, stamp, PoseStamped { header: header(BASE_FRAME), pose: ros_pose(&self.world.ee_pose()) });
+            let ee = self.world.ee_pose();
+            let reported = Isometry3::from_parts(ee.translation, franka_orientation(self.world.ee_yaw()));
+            sink.emit(&topics::CURRENT_POSE, stamp, PoseStamped { header: header(BASE_FRAME), pose: ros_pose(&reported) });
         }
         if self.step % c.bubble_every == 0 {
             let m = c.bubble;
@@ -269,14 +259,14 @@ impl Episode {
             let (x, y, z): (Vec<f32>, Vec<f32>, Vec<f32>) = (pts.iter().map(|p| p.x).collect(), pts.iter().map(|p| p.y).collect(), pts.iter().map(|p| p.z).collect());
             let object = vec![1u32; pts.len()];
             if let Ok(b) = CloudBuilder::new(pts.len()).column("x", &x).and_then(|b| b.column("y", &y)).and_then(|b| b.column("z", &z)).and_then(|b| b.column("object", &object)) {
-                sink.emit(&gt_particles(), stamp, b.build(header(BASE_FRAME)));
+                sink.emit(&topics::SIM_PARTICLES, stamp, b.build(header(BASE_FRAME)));
             }
             let mut poses = vec![TransformStamped { header: header(BASE_FRAME), child_frame_id: "object_1".into(), transform: ros_transform(&self.world.box_pose()) }];
             for (k, p) in self.world.loose_poses().iter().enumerate() {
                 poses.push(TransformStamped { header: header(BASE_FRAME), child_frame_id: format!("object_1_loose_{k}"), transform: ros_transform(p) });
             }
             poses.push(TransformStamped { header: header(BASE_FRAME), child_frame_id: "rod".into(), transform: ros_transform(&self.world.rod_pose()) });
-            sink.emit(&gt_object_poses(), stamp, TFMessage { transforms: poses });
+            sink.emit(&topics::SIM_OBJECT_POSES, stamp, TFMessage { transforms: poses });
         }
     }
 }

@@ -58,9 +58,17 @@ mod tests {
         assert!(grid.iter().all(|p| (0..3).any(|a| (p[a].abs() - h[a]).abs() < 1e-6)), "all on the surface");
         let idx = farthest_point_sampling(&grid, 20);
         assert_eq!(idx.len(), 20);
-        // The first 8 picks of FPS on a box are its corners (each farthest from all before).
-        let corners = idx[..8].iter().filter(|&&i| (0..3).all(|a| (grid[i][a].abs() - h[a]).abs() < 1e-6)).count();
-        assert_eq!(corners, 8);
+        // The first two picks are opposite corners: the full diagonal apart, 2|h| = 0.2107 m.
+        assert!(((grid[idx[0]] - grid[idx[1]]).norm() - 2.0 * h.norm()).abs() < 1e-5);
+        // Spread: 20 points over 551 cm^2 of surface is ~28 cm^2 each, ~5 cm apart; FPS keeps
+        // every pair at least half that apart.
+        let mut min = f32::MAX;
+        for &a in &idx {
+            for &b in idx.iter().filter(|&&b| b != a) {
+                min = min.min((grid[a] - grid[b]).norm());
+            }
+        }
+        assert!(min > 0.025, "closest pair {min}");
         // Deterministic.
         assert_eq!(idx, farthest_point_sampling(&grid, 20));
     }

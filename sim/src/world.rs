@@ -339,6 +339,11 @@ impl World {
         self.ee_pose
     }
 
+    /// The end effector's yaw about the base z axis.
+    pub fn ee_yaw(&self) -> f32 {
+        self.ee_yaw
+    }
+
     pub fn rod_pose(&self) -> Isometry3<f32> {
         self.bodies.get(self.rod).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
     }
@@ -370,6 +375,40 @@ impl World {
     /// The box's linear and angular speed (m/s, rad/s).
     pub fn box_speed(&self) -> (f32, f32) {
         self.bodies.get(self.box_body).map(|b| (b.linvel().norm(), b.angvel().norm())).unwrap_or((0.0, 0.0))
+    }
+}
+
+/// The end-effector orientation as franka_ros2 reports and takes it: the gripper's z axis points
+/// down, so the pose is `Rz(yaw) * Rx(pi)`.
+pub fn franka_orientation(yaw: f32) -> UnitQuaternion<f32> {
+    ee_rotation(yaw) * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::PI)
+}
+
+/// The yaw of a franka-convention orientation, or `None` when the gripper is tilted more than
+/// `max_tilt_rad` away from pointing down (the world only turns the gripper about the vertical).
+pub fn yaw_from_franka(q: &UnitQuaternion<f32>, max_tilt_rad: f32) -> Option<f32> {
+    let r = q * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::PI).inverse();
+    if (r * Vector3::z()).z < max_tilt_rad.cos() {
+        return None;
+    }
+    let x = r * Vector3::x();
+    Some(x.y.atan2(x.x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn franka_orientation_round_trips_and_rejects_tilt() {
+        for yaw in [-3.0f32, -0.5, 0.0, 1.2, 3.1] {
+            let y = yaw_from_franka(&franka_orientation(yaw), 0.1).unwrap();
+            assert!(wrap_angle(y - yaw).abs() < 1e-5, "{yaw} -> {y}");
+        }
+        let tilted = franka_orientation(0.3) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.3);
+        assert!(yaw_from_franka(&tilted, 0.1).is_none());
+        // The gripper's z axis points down.
+        assert!(((franka_orientation(0.7) * Vector3::z()).z + 1.0).abs() < 1e-6);
     }
 }
 

@@ -1,6 +1,8 @@
 """Decodes every message of a bag with two independent rosbag2 readers and prints JSON.
 
-  read_bag.py BAG_DIR
+  read_bag.py BAG_DIR            every message, decoded, as JSON (for small bags)
+  read_bag.py --summary BAG_DIR  per topic: messages decoded by each reader, and how many of
+                                 them `rosbags` serialises back to the exact stored bytes
 
 Output: {"rosbags": {topic: [message, ...]}, "mcap_ros2": {topic: [message, ...]},
          "types": {topic: type}} where each message is a plain JSON value (dicts, lists, numbers,
@@ -57,7 +59,30 @@ def read_mcap_ros2(bag):
     return out, types
 
 
+def summary(bag):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    out = {}
+    with AnyReader([bag]) as reader:
+        for conn, _ts, raw in reader.messages():
+            t = out.setdefault(conn.topic, {"type": conn.msgtype, "rosbags": 0, "rosbags_exact": 0, "mcap_ros2": 0})
+            msg = reader.deserialize(raw, conn.msgtype)
+            t["rosbags"] += 1
+            if bytes(reader.typestore.serialize_cdr(msg, conn.msgtype)) == bytes(raw):
+                t["rosbags_exact"] += 1
+    for path in sorted(bag.glob("*.mcap")):
+        with open(path, "rb") as f:
+            for _schema, channel, _message, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                out[channel.topic]["mcap_ros2"] += 1
+    print(json.dumps(out))
+
+
 def main():
+    if sys.argv[1] == "--summary":
+        summary(Path(sys.argv[2]))
+        return
     bag = Path(sys.argv[1])
     mcap_msgs, types = read_mcap_ros2(bag)
     print(json.dumps({"rosbags": read_rosbags(bag), "mcap_ros2": mcap_msgs, "types": types}))

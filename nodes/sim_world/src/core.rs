@@ -1,0 +1,139 @@
+//! The node's logic without DDS: commands in, episode steps, resets.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use msgs::geometry_msgs::PoseStamped;
+use msgs::robopack_msgs::{ResetWorld_Request, ResetWorld_Response};
+use sim::episode::{Episode, EpisodeConfig, Sink, BASE_FRAME};
+use sim::world::{yaw_from_franka, EeTarget};
+
+use crate::config::{parse_scenario, SimWorldConfig};
+
+/// The largest tilt of a commanded orientation from "gripper down" that is accepted (the world
+/// turns the gripper about the vertical only).
+const MAX_TILT_RAD: f32 = 0.1;
+
+/// Converts an `equilibrium_pose` command into a target, rejecting what would be misread.
+pub fn target_from_command(msg: &PoseStamped) -> Result<EeTarget, String> {
+    if !(msg.header.frame_id.is_empty() || msg.header.frame_id == BASE_FRAME) {
+        return Err(format!("header.frame_id '{}' is not the base frame {BASE_FRAME}", msg.header.frame_id));
+    }
+    let p = &msg.pose.position;
+    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+        return Err("pose.position is not finite".into());
+    }
+    let o = &msg.pose.orientation;
+    let norm = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
+    if !norm.is_finite() || (norm - 1.0).abs() > 1e-3 {
+        return Err(format!("pose.orientation is not a unit quaternion (norm {norm})"));
+    }
+    let q = UnitQuaternion::new_unchecked(Quaternion::new(o.w as f32, o.x as f32, o.y as f32, o.z as f32));
+    let yaw = yaw_from_franka(&q, MAX_TILT_RAD).ok_or("pose.orientation does not point the gripper down")?;
+    Ok(EeTarget { position: Vector3::new(p.x as f32, p.y as f32, p.z as f32), yaw_rad: yaw })
+}
+
+pub struct SimCore {
+    config: SimWorldConfig,
+    episode: Episode,
+    /// Commands rejected so far.
+    pub bad_commands: u64,
+}
+
+impl SimCore {
+    pub fn new(config: SimWorldConfig) -> Result<SimCore, String> {
+        let box_config = parse_scenario(&config.task, &config.scenario)?;
+        let episode = Episode::new(EpisodeConfig::box_pushing(box_config, config.seed));
+        Ok(SimCore { config, episode, bad_commands: 0 })
+    }
+
+    #[cfg(test)]
+    pub fn episode(&self) -> &Episode {
+        &self.episode
+    }
+
+    /// Applies a command; a bad one is counted and returned as an error, and the previous target
+    /// stays (the robot holds its position).
+    pub fn command(&mut self, msg: &PoseStamped) -> Result<(), String> {
+        match target_from_command(msg) {
+            Ok(t) => {
+                self.episode.command(t);
+                Ok(())
+            }
+            Err(e) => {
+                self.bad_commands += 1;
+                Err(e)
+            }
+        }
+    }
+
+    /// Starts a new episode; empty fields keep the current task and scenario.
+    pub fn reset(&mut self, req: &ResetWorld_Request) -> ResetWorld_Response {
+        let task = if req.task.is_empty() { self.config.task.clone() } else { req.task.clone() };
+        let scenario = if req.scenario.is_empty() { self.config.scenario.clone() } else { req.scenario.clone() };
+        let next = SimWorldConfig { task, scenario, seed: req.seed, ..self.config.clone() };
+        match SimCore::new(next.clone()) {
+            Ok(core) => {
+                *self = core;
+                ResetWorld_Response { success: true, message: format!("reset to {} {} seed {}", next.task, next.scenario, next.seed) }
+            }
+            Err(e) => ResetWorld_Response { success: false, message: e },
+        }
+    }
+
+    pub fn step<S: Sink>(&mut self, sink: &mut S) {
+        self.episode.step(sink);
+    }
+
+    pub fn dt_s(&self) -> f64 {
+        self.episode.world().dt_s() as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::geometry_msgs::{Point, Pose, Quaternion as RosQ};
+    use sim::world::franka_orientation;
+
+    fn cmd(frame: &str, q: UnitQuaternion<f32>) -> PoseStamped {
+        let mut m = PoseStamped::default();
+        m.header.frame_id = frame.into();
+        m.pose = Pose { position: Point { x: 0.5, y: 0.1, z: 0.2 }, orientation: RosQ { x: q.i as f64, y: q.j as f64, z: q.k as f64, w: q.w as f64 } };
+        m
+    }
+
+    #[test]
+    fn commands_are_checked_field_by_field() {
+        let t = target_from_command(&cmd("panda_link0", franka_orientation(0.4))).unwrap();
+        assert!((t.yaw_rad - 0.4).abs() < 1e-5 && (t.position.x - 0.5).abs() < 1e-6);
+        assert!(target_from_command(&cmd("world", franka_orientation(0.0))).unwrap_err().contains("frame_id"));
+        let mut bad = cmd("", franka_orientation(0.0));
+        bad.pose.orientation.w *= 2.0;
+        assert!(target_from_command(&bad).unwrap_err().contains("unit quaternion"));
+        let mut nan = cmd("", franka_orientation(0.0));
+        nan.pose.position.x = f64::NAN;
+        assert!(target_from_command(&nan).unwrap_err().contains("position"));
+        // Identity orientation points the gripper up, not down.
+        assert!(target_from_command(&cmd("", UnitQuaternion::identity())).unwrap_err().contains("down"));
+    }
+
+    #[test]
+    fn a_bad_command_keeps_the_previous_target_and_is_counted() {
+        let mut core = SimCore::new(SimWorldConfig::default()).unwrap();
+        core.command(&cmd("", franka_orientation(0.2))).unwrap();
+        let before = core.episode().world().target();
+        assert!(core.command(&cmd("", UnitQuaternion::identity())).is_err());
+        assert_eq!(core.episode().world().target(), before);
+        assert_eq!(core.bad_commands, 1);
+    }
+
+    #[test]
+    fn reset_switches_scenario_and_rejects_unknown_ones() {
+        let mut core = SimCore::new(SimWorldConfig::default()).unwrap();
+        let r = core.reset(&ResetWorld_Request { task: String::new(), scenario: "box_4".into(), seed: 9 });
+        assert!(r.success, "{}", r.message);
+        assert_eq!(core.episode().config().box_config, sim::scene::BoxConfig::Box4);
+        let r = core.reset(&ResetWorld_Request { task: "dense_packing".into(), scenario: String::new(), seed: 1 });
+        assert!(!r.success && r.message.contains("not simulated yet"));
+        assert_eq!(core.episode().config().box_config, sim::scene::BoxConfig::Box4, "a failed reset keeps the episode");
+    }
+}
