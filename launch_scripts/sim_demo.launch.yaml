@@ -1,17 +1,19 @@
-# The main job's process graph (`launch_scripts/demo.sh`).
-#
-# Until the simulated world and the model nodes exist, the graph is the part of the system that
-# does exist: a goal source publishing a box-pushing goal (latched, as a user or GUI would) and a
-# monitor that subscribes through the same typed topic, decodes three goals and stops the launch.
-# New nodes are added here as they land (sim_world, point_tracker, tactile_encoder, ...).
+# The main job's process graph (`launch_scripts/demo.sh`): the simulated world with every sensor
+# the real drivers publish, a command moving the end effector (a stand-in until mppi_planner and
+# franka_bridge exist), and a recorder that captures everything for 8 s into a rosbag2 bag, then
+# stops the launch. Nodes are added here as they land (point_tracker, tactile_encoder, ...).
+# ROBOPACK_DEMO_OUT sets where the bag goes (default out/sim_demo_bag; it must not exist).
 processes:
-  - name: goal_source
+  - name: sim_world
+    exec: sim_world
+    args: [--ros-args, --params-file, nodes/sim_world/config/sim_world.yaml, -p, scenario:=box_1]
+  - name: commander
     exec: robopack
-    args: [pub, /robopack/goal, robopack_msgs/msg/Goal,
-           "{header: {stamp: now, frame_id: panda_link0}, task: 0, region_min: {x: 0.4, y: -0.1}, region_max: {x: 0.6, y: 0.1, z: 0.1}}",
-           --rate, "2", --qos, latched, --quiet]
-  - name: goal_monitor
+    args: [pub, /cartesian_impedance_example_controller/equilibrium_pose, geometry_msgs/msg/PoseStamped,
+           "{header: {stamp: now, frame_id: panda_link0}, pose: {position: {x: 0.45, y: 0.0, z: 0.16}, orientation: {x: 1.0, y: 0.0, z: 0.0, w: 0.0}}}",
+           --rate, "1", --quiet]
+    delay_s: 1.0
+  - name: recorder
     exec: robopack
-    args: [echo, /robopack/goal, --type, robopack_msgs/msg/Goal, --qos, latched, --count, "3", --no-arr]
+    args: [bag, record, -o, "${ROBOPACK_DEMO_OUT:-out/sim_demo_bag}", --all, --duration-s, "8"]
     required: true
-    delay_s: 0.5

@@ -60,6 +60,31 @@ impl LaunchFile {
     }
 }
 
+/// Expands `${NAME}` and `${NAME:-default}` from the environment (as ros2 launch's
+/// EnvironmentVariable substitution does); an unset variable without a default is an error.
+pub fn expand_env(text: &str, env: &dyn Fn(&str) -> Option<String>) -> Result<String, String> {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(start) = rest.find("${") {
+        out.push_str(&rest[..start]);
+        let after = &rest[start + 2..];
+        let end = after.find('}').ok_or_else(|| format!("unclosed '${{' in '{text}'"))?;
+        let inner = &after[..end];
+        let (name, default) = match inner.split_once(":-") {
+            Some((n, d)) => (n, Some(d)),
+            None => (inner, None),
+        };
+        match (env(name), default) {
+            (Some(v), _) => out.push_str(&v),
+            (None, Some(d)) => out.push_str(d),
+            (None, None) => return Err(format!("environment variable {name} is not set (in '{text}')")),
+        }
+        rest = &after[end + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
 /// Finds `exec`: a path as given, a binary next to this executable (the workspace's target
 /// directory), or a program on PATH.
 fn resolve_exec(exec: &str) -> PathBuf {
@@ -102,15 +127,22 @@ pub async fn run(file: LaunchFile, stop: impl std::future::Future<Output = ()>) 
             tokio::time::sleep(Duration::from_secs_f64(spec.delay_s)).await;
         }
         let exe = resolve_exec(&spec.exec);
+        let env = |k: &str| std::env::var(k).ok();
+        let args = spec
+            .args
+            .iter()
+            .map(|a| expand_env(a, &env))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| CliError::Usage(format!("process {}: {e}", spec.name)))?;
         let mut child = Command::new(&exe)
-            .args(&spec.args)
+            .args(&args)
             .envs(&spec.env)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| CliError::Usage(format!("process {}: cannot start {}: {e}", spec.name, exe.display())))?;
-        eprintln!("[launch] started {} (pid {}): {} {}", spec.name, child.id(), exe.display(), spec.args.join(" "));
+        eprintln!("[launch] started {} (pid {}): {} {}", spec.name, child.id(), exe.display(), args.join(" "));
         if let Some(out) = child.stdout.take() {
             forward(spec.name.clone(), out, false);
         }
@@ -186,6 +218,16 @@ pub async fn run(file: LaunchFile, stop: impl std::future::Future<Output = ()>) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn environment_substitutions() {
+        let env = |k: &str| (k == "OUT").then(|| "/tmp/x".to_string());
+        assert_eq!(expand_env("${OUT}/bag", &env).unwrap(), "/tmp/x/bag");
+        assert_eq!(expand_env("${MISSING:-out/demo}", &env).unwrap(), "out/demo");
+        assert!(expand_env("${MISSING}", &env).unwrap_err().contains("MISSING"));
+        assert!(expand_env("${OUT", &env).is_err());
+        assert_eq!(expand_env("plain", &env).unwrap(), "plain");
+    }
 
     #[test]
     fn launch_files_parse_and_reject_unknown_keys() {

@@ -97,13 +97,28 @@ fn bad_input_is_one_line_and_exit_code_2() {
 #[test]
 fn demo_launch_runs_the_graph_and_stops_cleanly() {
     let domain = 53;
-    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../launch_scripts/sim_demo.launch.yaml");
-    let launch = robopack(domain, &["launch", file]).spawn().unwrap();
-    let (out, killed) = finish(launch, Duration::from_secs(60));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!killed && out.status.success(), "launch failed\n{stdout}\n{stderr}");
-    // The monitor decoded three goals: each document has `task: 0` and the region.
-    assert_eq!(stdout.matches("[goal_monitor] task: 0").count(), 3, "{stdout}");
-    assert!(stderr.contains("required process goal_monitor exited"), "{stderr}");
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let out = std::env::temp_dir().join(format!("robopack_demo_bag_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let launch = robopack(domain, &["launch", "launch_scripts/sim_demo.launch.yaml"]).current_dir(root).env("ROBOPACK_DEMO_OUT", &out).spawn().unwrap();
+    let (o, killed) = finish(launch, Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!killed && o.status.success(), "launch failed\n{stderr}");
+    assert!(stderr.contains("required process recorder exited"), "{stderr}");
+    // The recorder captured the world: cameras, bubbles, the robot pose moving toward the command.
+    let info = rosbag2::Bag::open(&out).unwrap().info().unwrap();
+    for t in ["/cam_0/color/image_raw", "/bubble_1/flow", "/bubble_2/force", "/franka_robot_state_broadcaster/current_pose", "/sim/particles"] {
+        assert!(info.topic(t).is_some_and(|t| t.message_count > 5), "{t} missing or empty in the demo recording\n{stderr}");
+    }
+    let poses: Vec<f64> = rosbag2::Bag::open(&out)
+        .unwrap()
+        .messages()
+        .unwrap()
+        .iter()
+        .filter(|m| m.topic == "/franka_robot_state_broadcaster/current_pose")
+        .map(|m| msgs::cdr::decode::<msgs::geometry_msgs::PoseStamped>(&m.data).unwrap().pose.position.x)
+        .collect();
+    let (first, last) = (poses[0], poses[poses.len() - 1]);
+    assert!((last - 0.45).abs() < (first - 0.45).abs(), "the end effector did not move toward x = 0.45: {first} -> {last}");
+    let _ = std::fs::remove_dir_all(&out);
 }
