@@ -108,10 +108,14 @@ fn the_same_input_gives_the_same_bag_bytes() {
 
 #[test]
 fn python_readers_decode_the_committed_sim_bags_exactly() {
-    let dir = workspace_root().join("bags/box_pushing");
-    let mut bags: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
-    bags.sort();
-    assert_eq!(bags.len(), 4, "one bag per box configuration in {}", dir.display());
+    let mut bags = Vec::new();
+    for (task, count) in [("box_pushing", 4), ("dense_packing", 2)] {
+        let dir = workspace_root().join("bags").join(task);
+        let mut found: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+        assert_eq!(found.len(), count, "bags in {}", dir.display());
+        found.sort();
+        bags.extend(found);
+    }
     for bag in bags {
         let ours = rosbag2::Bag::open(&bag).unwrap().info().unwrap();
         let out = std::process::Command::new(python()).arg(workspace_root().join("tests/python/read_bag.py")).arg("--summary").arg(&bag).output().unwrap();

@@ -1,6 +1,7 @@
 //! `robopack collect`: random but purposeful interactions in the simulated world, like the
-//! paper's teleoperated data (the end effector approaches the box from varied angles and contact
-//! points and pushes it), one bag per episode with every sensor and ground-truth topic.
+//! paper's teleoperated data (box pushing: the end effector approaches the box from varied angles
+//! and contact points and pushes it; dense packing: the held object pushes into the tray's front
+//! row, deforming the soft objects), one bag per episode with every sensor and ground-truth topic.
 //!
 //! The episodes run in-process on sim time (no DDS), so a seed gives the same bags every time and
 //! collection runs as fast as the machine allows.
@@ -11,10 +12,11 @@ use msgs::builtin_interfaces::Time;
 use msgs::topics::{self, Topic};
 use msgs::RosMessage;
 use rosbag2::{BagWriter, WriterOptions};
-use sim::episode::{Episode, EpisodeConfig, Sink};
+use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, wait, Push};
+use sim::scripted::{run_waypoints, wait, PackingPush, Push};
+use sim::world::SimObject;
 
 use crate::CliError;
 
@@ -65,8 +67,8 @@ fn progress(done: usize, total: usize, what: &str) {
 
 /// Collects the episodes; returns the bag directories written.
 pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
-    if args.task != "box_pushing" {
-        return Err(CliError::Usage(format!("--task {}: only box_pushing is simulated so far", args.task)));
+    if args.task != "box_pushing" && args.task != "dense_packing" {
+        return Err(CliError::Usage(format!("--task {}: expected box_pushing or dense_packing", args.task)));
     }
     if args.boxes.is_empty() || args.episodes == 0 {
         return Err(CliError::Usage("nothing to collect (--episodes 0 or no --boxes)".into()));
@@ -77,20 +79,35 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
     std::fs::create_dir_all(&args.output).map_err(|e| CliError::Usage(format!("{}: {e}", args.output.display())))?;
     let mut written = Vec::new();
     for i in 0..args.episodes {
-        let box_config = args.boxes[i % args.boxes.len()];
+        let scenario = match args.task.as_str() {
+            "dense_packing" => Scenario::DensePacking,
+            _ => Scenario::BoxPushing(args.boxes[i % args.boxes.len()]),
+        };
         let seed = args.seed + i as u64;
-        let dir = args.output.join(format!("{}_{}_seed{seed}", args.task, box_config.name()));
+        let dir = args.output.join(format!("{}_{}_seed{seed}", scenario.task(), scenario.name()));
         progress(i, args.episodes, &dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default());
-        collect_episode(&dir, box_config, seed, args.pushes, args.camera_rate_hz)?;
+        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz)?;
         written.push(dir);
     }
     progress(args.episodes, args.episodes, "done");
     Ok(written)
 }
 
+/// A push into the tray: toward a front-row object (the three nearest the robot), up to 2 cm
+/// off its centre line, 1 to 4 cm past contact.
+fn random_packing_push(rng: &mut Rng, ep: &Episode) -> PackingPush {
+    let k = (rng.next_u64() % 3) as usize;
+    let c = ep.world().object_pose(k).translation;
+    let half_x = match &ep.world().objects()[k] {
+        SimObject::Rigid { half, .. } => half.x,
+        SimObject::Soft { grid, spacing_m, node_radius_m, .. } => (grid[0] as f32 - 1.0) * spacing_m / 2.0 + node_radius_m,
+    };
+    PackingPush { object_centre: [c.x, c.y], object_half_x: half_x, lateral_offset_m: rng.range(-0.02, 0.02), length_m: rng.range(0.01, 0.04) }
+}
+
 /// One episode: settle, `pushes` random pushes, settle.
-pub fn collect_episode(dir: &Path, box_config: BoxConfig, seed: u64, pushes: usize, camera_rate_hz: f64) -> Result<(), CliError> {
-    let mut cfg = EpisodeConfig::box_pushing(box_config, seed);
+pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64) -> Result<(), CliError> {
+    let mut cfg = EpisodeConfig::new(scenario, seed);
     cfg.camera_every = (240.0 / camera_rate_hz).round().max(1.0) as u64;
     let mut ep = Episode::new(cfg);
     let mut writer = BagWriter::create(dir, WriterOptions::default()).map_err(|e| CliError::Usage(e.to_string()))?;
@@ -99,8 +116,13 @@ pub fn collect_episode(dir: &Path, box_config: BoxConfig, seed: u64, pushes: usi
         let mut sink = BagSink { writer: &mut writer, error: None };
         wait(&mut ep, 24, &mut sink);
         for _ in 0..pushes {
-            let box_pose = ep.world().box_pose();
-            let waypoints = random_push(&mut rng, &box_pose).waypoints(&box_pose);
+            let waypoints = match scenario {
+                Scenario::BoxPushing(_) => {
+                    let box_pose = ep.world().box_pose();
+                    random_push(&mut rng, &box_pose).waypoints(&box_pose)
+                }
+                Scenario::DensePacking => random_packing_push(&mut rng, &ep).waypoints(),
+            };
             run_waypoints(&mut ep, &waypoints, 1200, &mut sink);
         }
         wait(&mut ep, 120, &mut sink);

@@ -73,7 +73,7 @@ enum Command {
     },
     /// Collect interaction data in the simulated world: one bag per episode.
     Collect {
-        /// box_pushing (dense_packing is not simulated yet).
+        /// box_pushing or dense_packing.
         #[arg(long, default_value = "box_pushing")]
         task: String,
         #[arg(long, default_value_t = 4)]
@@ -87,7 +87,7 @@ enum Command {
         /// Pushes per episode.
         #[arg(long, default_value_t = 4)]
         pushes: usize,
-        /// Box configurations, cycled over the episodes.
+        /// Box configurations, cycled over the episodes (box pushing).
         #[arg(long, value_delimiter = ',', default_value = "box_1,box_2,box_3,box_4")]
         boxes: Vec<String>,
         /// Camera frame rate (the real cameras run at up to 30 Hz; 10 by default).
@@ -172,9 +172,12 @@ enum BagCommand {
 enum SimCommand {
     /// Pictures (PNG) of the cameras and bubbles in the middle of a scripted push.
     Snapshot {
-        /// box_1, box_2, box_3 or box_4.
-        #[arg(long = "box", default_value = "box_1")]
-        box_name: String,
+        /// box_pushing or dense_packing.
+        #[arg(long, default_value = "box_pushing")]
+        task: String,
+        /// box_pushing: box_1..box_4; dense_packing: rows_2x3.
+        #[arg(long, default_value = "box_1")]
+        scenario: String,
         #[arg(long, default_value_t = 3)]
         seed: u64,
         /// Output directory.
@@ -351,8 +354,9 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::Sim { command: SimCommand::Snapshot { box_name, seed, output } } => {
-            for f in sim_tools::snapshot(&box_name, seed, &output)? {
+        Command::Sim { command: SimCommand::Snapshot { task, scenario, seed, output } } => {
+            let scenario = if task == "dense_packing" && scenario == "box_1" { "rows_2x3".to_string() } else { scenario };
+            for f in sim_tools::snapshot(&task, &scenario, seed, &output)? {
                 println!("{f}");
             }
             Ok(())

@@ -2,10 +2,9 @@
 
 use std::path::Path;
 
-use sim::episode::{Episode, EpisodeConfig, Sink};
+use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::picture::{depth_to_rgb, flow_to_rgb, upscale, write_rgb_png};
-use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, Push};
+use sim::scripted::{run_waypoints, PackingPush, Push};
 
 use crate::CliError;
 
@@ -15,15 +14,24 @@ impl Sink for Discard {
     fn emit<M: msgs::RosMessage>(&mut self, _: &msgs::topics::Topic<M>, _: msgs::builtin_interfaces::Time, _: M) {}
 }
 
-/// Runs a push on `box_name` with `seed`, stops 60% into the contact phase, and writes
+/// Runs a push in `task`/`scenario` with `seed` (box pushing: into the box's short face;
+/// dense packing: into the middle object of the front row), stops 60% into it, and writes
 /// `cam_<i>_color.png`, `cam_0_depth.png`, `cam_0_masks.png`, `bubble_<j>_flow.png` and
 /// `bubble_<j>_depth.png` into `out`. Returns the files written.
-pub fn snapshot(box_name: &str, seed: u64, out: &Path) -> Result<Vec<String>, CliError> {
-    let cfg = BoxConfig::from_name(box_name).ok_or_else(|| CliError::Usage(format!("unknown box '{box_name}' (box_1, box_2, box_3, box_4)")))?;
+pub fn snapshot(task: &str, scenario: &str, seed: u64, out: &Path) -> Result<Vec<String>, CliError> {
+    let scenario = Scenario::parse(task, scenario).map_err(CliError::Usage)?;
     std::fs::create_dir_all(out).map_err(|e| CliError::Usage(format!("{}: {e}", out.display())))?;
-    let mut ep = Episode::new(EpisodeConfig::box_pushing(cfg, seed));
-    let b = ep.world().box_pose();
-    let wps = Push { angle_rad: b.rotation.euler_angles().2, contact_offset_m: 0.03, length_m: 0.10 }.waypoints(&b);
+    let mut ep = Episode::new(EpisodeConfig::new(scenario, seed));
+    let wps = match scenario {
+        Scenario::BoxPushing(_) => {
+            let b = ep.world().box_pose();
+            Push { angle_rad: b.rotation.euler_angles().2, contact_offset_m: 0.03, length_m: 0.10 }.waypoints(&b)
+        }
+        Scenario::DensePacking => {
+            let c = ep.world().object_pose(1).translation;
+            PackingPush { object_centre: [c.x, c.y], object_half_x: 0.037, lateral_offset_m: 0.0, length_m: 0.03 }.waypoints()
+        }
+    };
     run_waypoints(&mut ep, &wps[..2], 2400, &mut Discard);
     ep.command(wps[2]);
     let travel = (wps[2].position - wps[1].position).norm();

@@ -15,8 +15,8 @@
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::scene::{BUBBLE_CAMERA_OFFSET_M, ROD_HALF_LENGTH_M, ROD_RADIUS_M};
-use crate::shapes::ray_capsule;
+use crate::scene::{HeldObject, HeldShape};
+use crate::shapes::{ray_capsule, ray_obb};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BubbleModel {
@@ -62,13 +62,15 @@ impl BubbleReading {
 }
 
 impl BubbleModel {
-    /// The optical frame of bubble `bubble` (1 or 2) in the end-effector frame: bubble 1 sits on
-    /// the +y side of the rod looking toward -y, bubble 2 mirrors it; image y runs along +z.
-    pub fn camera_in_ee(bubble: u8) -> Isometry3<f32> {
+    /// The optical frame of bubble `bubble` (1 or 2) in the end-effector frame when holding
+    /// `held`: bubble 1 sits on the +y side looking toward -y, bubble 2 mirrors it; image y runs
+    /// along +z.
+    pub fn camera_in_ee(bubble: u8, held: &HeldObject) -> Isometry3<f32> {
+        let offset = held.bubble_camera_offset_m();
         let (pos, x, z) = if bubble == 1 {
-            (Vector3::new(0.0, BUBBLE_CAMERA_OFFSET_M, 0.0), Vector3::x(), -Vector3::y())
+            (Vector3::new(0.0, offset, 0.0), Vector3::x(), -Vector3::y())
         } else {
-            (Vector3::new(0.0, -BUBBLE_CAMERA_OFFSET_M, 0.0), -Vector3::x(), Vector3::y())
+            (Vector3::new(0.0, -offset, 0.0), -Vector3::x(), Vector3::y())
         };
         let y = z.cross(&x);
         let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
@@ -85,14 +87,19 @@ impl BubbleModel {
         Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
     }
 
-    /// Renders bubble `bubble` given the rod's pose in the end-effector frame now and in the
-    /// reference (no-shear) frame, and the grip spring's force on the rod (end-effector frame).
-    pub fn render(&self, bubble: u8, rod_in_ee: &Isometry3<f32>, rod_ref_in_ee: &Isometry3<f32>, grip_force_ee: &Vector3<f32>) -> BubbleReading {
-        let cam = Self::camera_in_ee(bubble);
+    /// Renders bubble `bubble` given the held object's pose in the end-effector frame now and in
+    /// the reference (no-shear) frame, and the grip spring's force on it (end-effector frame).
+    pub fn render(&self, bubble: u8, held: &HeldObject, rod_in_ee: &Isometry3<f32>, rod_ref_in_ee: &Isometry3<f32>, grip_force_ee: &Vector3<f32>) -> BubbleReading {
+        let cam = Self::camera_in_ee(bubble, held);
         let rod = cam.inverse() * rod_in_ee;
         let motion = rod * (cam.inverse() * rod_ref_in_ee).inverse();
-        let a = rod * Point3::new(0.0, 0.0, -ROD_HALF_LENGTH_M);
-        let b = rod * Point3::new(0.0, 0.0, ROD_HALF_LENGTH_M);
+        let hit_held = |d: &Vector3<f32>| match held.shape {
+            HeldShape::Capsule { half_length, radius } => {
+                let (a, b) = (rod * Point3::new(0.0, 0.0, -half_length), rod * Point3::new(0.0, 0.0, half_length));
+                ray_capsule(&Point3::origin(), d, &a, &b, radius).map(|h| h.0)
+            }
+            HeldShape::Cuboid { half } => ray_obb(&Point3::origin(), d, &rod, &Vector3::from(half)).map(|h| h.0),
+        };
         let n = (self.width * self.height) as usize;
         let (mut depth_mm, mut flow_px) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let mut max_flow = 0.0f32;
@@ -100,7 +107,7 @@ impl BubbleModel {
             for u in 0..self.width {
                 let d = self.ray(u, v);
                 let rest = self.rest_depth(&d);
-                let hit = ray_capsule(&Point3::origin(), &d, &a, &b, ROD_RADIUS_M).map(|h| h.0).filter(|t| *t < rest);
+                let hit = hit_held(&d).filter(|t| *t < rest);
                 let depth = hit.unwrap_or(rest);
                 depth_mm.push((depth * 1000.0).round() as u16);
                 let press = ((rest - depth) / self.contact_band_m).clamp(0.0, 1.0);
@@ -126,6 +133,16 @@ impl BubbleModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::{PACKING_HELD, ROD};
+
+    #[test]
+    fn a_held_carton_presses_a_flat_patch() {
+        // The 4 cm wide carton's face is 20 + 42 - 20 = 42 mm from each camera at rest too.
+        let m = BubbleModel::default();
+        let at = Isometry3::translation(0.0, 0.0, -PACKING_HELD.grip_offset_m);
+        let r = m.render(1, &PACKING_HELD, &at, &at, &Vector3::zeros());
+        assert_eq!(r.depth_mm[(30 * 80 + 40) as usize], 42);
+    }
 
     fn rod_at(dx: f32) -> Isometry3<f32> {
         Isometry3::translation(dx, 0.0, -0.03)
@@ -134,7 +151,7 @@ mod tests {
     #[test]
     fn rest_contact_indents_and_gives_no_flow() {
         let m = BubbleModel::default();
-        let r = m.render(1, &rod_at(0.0), &rod_at(0.0), &Vector3::zeros());
+        let r = m.render(1, &ROD, &rod_at(0.0), &rod_at(0.0), &Vector3::zeros());
         // The rod surface is 50 - 8 = 42 mm from the camera, inside the 45 mm apex: the centre
         // pixel sees the rod at 42 mm, the corner sees the rest dome.
         let centre = (30 * 80 + 40) as usize;
@@ -149,13 +166,13 @@ mod tests {
         // The rod slides 2 mm along the end effector's x: for bubble 1 (image x = ee x) the flow
         // in the patch is about fx * 2 mm / 42 mm = 55 * 0.002 / 0.042 = 2.6 px toward +u.
         let m = BubbleModel::default();
-        let r = m.render(1, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
+        let r = m.render(1, &ROD, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
         let (_, max) = r.flow_stats();
         assert!((max - 2.6).abs() < 0.5, "max flow {max}");
         let centre = (30 * 80 + 40) as usize;
         assert!(r.flow_px[centre][0] > 1.5 && r.flow_px[centre][1].abs() < 0.1);
         // Bubble 2 looks the other way: its image x is -ee x, so the flow points to -u.
-        let r2 = m.render(2, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
+        let r2 = m.render(2, &ROD, &rod_at(0.002), &rod_at(0.0), &Vector3::zeros());
         assert!(r2.flow_px[centre][0] < -1.5);
         assert_eq!(r.force[6], max);
     }

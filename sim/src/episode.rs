@@ -20,7 +20,7 @@ use crate::camera::{CameraModel, Look, Primitive, Shape};
 use crate::particles::{box_surface_grid, farthest_point_sampling};
 use crate::rng::Rng;
 use crate::scene::*;
-use crate::world::{franka_orientation, EeTarget, World, WorldConfig};
+use crate::world::{franka_orientation, EeTarget, SimObject, World, WorldConfig};
 
 /// Frame names, as franka_ros2 and realsense2_camera name theirs.
 pub const BASE_FRAME: &str = "panda_link0";
@@ -31,9 +31,46 @@ pub trait Sink {
     fn emit<M: RosMessage>(&mut self, topic: &Topic<M>, stamp: Time, msg: M);
 }
 
+/// Which task and scene an episode simulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scenario {
+    /// Box pushing with one of the four boxes.
+    BoxPushing(BoxConfig),
+    /// Dense packing: a tray of two rows of three objects, soft or rigid from the seed.
+    DensePacking,
+}
+
+impl Scenario {
+    pub fn task(&self) -> &'static str {
+        match self {
+            Scenario::BoxPushing(_) => "box_pushing",
+            Scenario::DensePacking => "dense_packing",
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scenario::BoxPushing(b) => b.name(),
+            Scenario::DensePacking => "rows_2x3",
+        }
+    }
+
+    /// Parses a task and scenario name pair; the error says which one is wrong.
+    pub fn parse(task: &str, scenario: &str) -> Result<Scenario, String> {
+        match task {
+            "box_pushing" => BoxConfig::from_name(scenario).map(Scenario::BoxPushing).ok_or_else(|| format!("scenario '{scenario}' is not a box (box_1, box_2, box_3, box_4)")),
+            "dense_packing" => match scenario {
+                "rows_2x3" | "" => Ok(Scenario::DensePacking),
+                other => Err(format!("scenario '{other}' is not a packing layout (rows_2x3)")),
+            },
+            other => Err(format!("task '{other}' is unknown (box_pushing, dense_packing)")),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeConfig {
-    pub box_config: BoxConfig,
+    pub scenario: Scenario,
     pub seed: u64,
     pub world: WorldConfig,
     pub cameras: Vec<CameraModel>,
@@ -49,10 +86,25 @@ pub struct EpisodeConfig {
 
 impl EpisodeConfig {
     pub fn box_pushing(box_config: BoxConfig, seed: u64) -> EpisodeConfig {
+        Self::new(Scenario::BoxPushing(box_config), seed)
+    }
+
+    pub fn dense_packing(seed: u64) -> EpisodeConfig {
+        Self::new(Scenario::DensePacking, seed)
+    }
+
+    /// Default rates and rig for `scenario`; the end effector may not go below the task's
+    /// working height (the held object would hit the table).
+    pub fn new(scenario: Scenario, seed: u64) -> EpisodeConfig {
+        let mut world = WorldConfig::default();
+        world.controller.workspace_min[2] = match scenario {
+            Scenario::BoxPushing(_) => EE_PUSH_HEIGHT_M - 0.005,
+            Scenario::DensePacking => EE_PACKING_HEIGHT_M - 0.005,
+        };
         EpisodeConfig {
-            box_config,
+            scenario,
             seed,
-            world: WorldConfig::default(),
+            world,
             cameras: CameraModel::default_rig(),
             bubble: BubbleModel::default(),
             start_time_ns: 1_700_000_000_000_000_000,
@@ -69,7 +121,9 @@ pub struct Episode {
     config: EpisodeConfig,
     world: World,
     rod_reference: Isometry3<f32>,
-    box_particles: Vec<Point3<f32>>,
+    /// Per object, its ground-truth particles: (body index within the object, offset in that
+    /// body's frame). Rigid objects have one body.
+    particles: Vec<Vec<(usize, Point3<f32>)>>,
     step: u64,
     tf_sent: bool,
 }
@@ -111,26 +165,34 @@ fn image(header: Header, width: u32, height: u32, encoding: &str, bytes_per_pixe
 }
 
 impl Episode {
-    /// Builds the episode: the seed places the box (±2 cm, ±30 degrees around (0.5, 0)) and the
-    /// end effector (20 cm from the box on a random side), then the world settles for 0.5 s and
-    /// the bubbles' flow reference is taken.
+    /// Builds the episode from the seed (box pushing: the box within ±2 cm and ±30 degrees of
+    /// (0.5, 0), the end effector 20 cm from it on a random side; dense packing: the tray's
+    /// layout, the end effector in front of the tray), lets the world settle for 0.5 s, and takes
+    /// the bubbles' flow reference.
     pub fn new(config: EpisodeConfig) -> Episode {
         let mut rng = Rng::new(config.seed);
-        let box_pose = [0.5 + rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.52, 0.52)];
-        let side = rng.range(0.0, std::f32::consts::TAU);
-        let ee = EeTarget {
-            position: Vector3::new(box_pose[0] + 0.2 * side.cos(), box_pose[1] + 0.2 * side.sin(), EE_PUSH_HEIGHT_M + 0.03),
-            yaw_rad: 0.0,
+        let mut world = match config.scenario {
+            Scenario::BoxPushing(box_config) => {
+                let box_pose = [0.5 + rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.52, 0.52)];
+                let side = rng.range(0.0, std::f32::consts::TAU);
+                let ee = EeTarget {
+                    position: Vector3::new(box_pose[0] + 0.2 * side.cos(), box_pose[1] + 0.2 * side.sin(), EE_PUSH_HEIGHT_M + 0.03),
+                    yaw_rad: 0.0,
+                };
+                World::box_pushing(config.world, box_config, box_pose, ee)
+            }
+            Scenario::DensePacking => {
+                let layout = PackingLayout::rows_2x3(&mut rng);
+                let ee = EeTarget { position: Vector3::new(0.33, rng.range(-0.05, 0.05), EE_PACKING_HEIGHT_M + 0.08), yaw_rad: 0.0 };
+                World::dense_packing(config.world, &layout, ee)
+            }
         };
-        let mut world = World::box_pushing(config.world, config.box_config, box_pose, ee);
+        let particles = world.objects().iter().map(sample_particles).collect();
         for _ in 0..120 {
             world.step();
         }
         let rod_reference = world.rod_in_ee();
-        let h = Vector3::from(BOX_HALF_EXTENTS);
-        let grid = box_surface_grid(&h, 0.005);
-        let box_particles = farthest_point_sampling(&grid, 20).into_iter().map(|i| grid[i]).collect();
-        Episode { config, world, rod_reference, box_particles, step: 0, tf_sent: false }
+        Episode { config, world, rod_reference, particles, step: 0, tf_sent: false }
     }
 
     pub fn world(&self) -> &World {
@@ -156,38 +218,86 @@ impl Episode {
         self.rod_reference = self.world.rod_in_ee();
     }
 
-    /// The box's ground-truth particles now, base frame.
+    /// Every object's ground-truth particles now (base frame), object by object.
+    pub fn particles_now(&self) -> Vec<Vec<Point3<f32>>> {
+        self.world
+            .objects()
+            .iter()
+            .zip(&self.particles)
+            .map(|(obj, ps)| {
+                ps.iter()
+                    .map(|(body, local)| {
+                        let h = match obj {
+                            SimObject::Rigid { body, .. } => *body,
+                            SimObject::Soft { nodes, .. } => nodes[*body],
+                        };
+                        self.world.body_pose(h) * local
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The box's ground-truth particles now (box pushing; the first object otherwise).
     pub fn box_particles_now(&self) -> Vec<Point3<f32>> {
-        let pose = self.world.box_pose();
-        self.box_particles.iter().map(|p| pose * p).collect()
+        self.particles_now().into_iter().next().unwrap_or_default()
     }
 
     /// What the cameras see now.
     pub fn scene(&self) -> Vec<Primitive> {
         let w = &self.world;
-        let rod = w.rod_pose();
+        let held = w.rod_pose();
         let ee = w.ee_pose();
-        let mut s = vec![
-            Primitive { shape: Shape::Table { centre: [0.5, 0.0], half: [0.6, 0.6] }, look: Look::Table, label: 0 },
-            Primitive {
-                shape: Shape::Cuboid { pose: w.box_pose(), half: Vector3::from(BOX_HALF_EXTENTS) },
-                look: Look::Carton { colour: [190, 140, 85], pose: w.box_pose() },
-                label: 1,
-            },
-            Primitive {
-                shape: Shape::Capsule {
-                    a: rod * Point3::new(0.0, 0.0, -ROD_HALF_LENGTH_M),
-                    b: rod * Point3::new(0.0, 0.0, ROD_HALF_LENGTH_M),
-                    radius: ROD_RADIUS_M,
-                },
-                look: Look::Plain([200, 200, 210]),
-                label: 0,
-            },
-            // The gripper body above the bubbles.
-            Primitive { shape: Shape::Cuboid { pose: ee * Isometry3::translation(0.0, 0.0, 0.06), half: Vector3::new(0.03, 0.1, 0.03) }, look: Look::Plain([60, 60, 70]), label: 0 },
-        ];
+        let mut s = vec![Primitive { shape: Shape::Table { centre: [0.5, 0.0], half: [0.6, 0.6] }, look: Look::Table, label: 0 }];
+        let colours = [[190, 140, 85], [90, 140, 190], [120, 180, 100], [200, 190, 90], [170, 110, 170], [100, 170, 170]];
+        for (k, obj) in w.objects().iter().enumerate() {
+            let label = (k + 1) as u8;
+            match obj {
+                SimObject::Rigid { body, half } => {
+                    let pose = w.body_pose(*body);
+                    s.push(Primitive { shape: Shape::Cuboid { pose, half: *half }, look: Look::Carton { colour: colours[k % colours.len()], pose }, label });
+                }
+                SimObject::Soft { nodes, node_radius_m, .. } => {
+                    for h in nodes {
+                        let pose = w.body_pose(*h);
+                        s.push(Primitive {
+                            shape: Shape::Sphere { centre: Point3::from(pose.translation.vector), radius: *node_radius_m },
+                            look: Look::Carton { colour: [230, 150, 170], pose },
+                            label,
+                        });
+                    }
+                }
+            }
+        }
+        if matches!(self.config.scenario, Scenario::DensePacking) {
+            let (lo, hi, t) = (TRAY_INNER_MIN, TRAY_INNER_MAX, TRAY_WALL_M);
+            let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+            let (hx, hy) = ((hi[0] - lo[0]) / 2.0 + t, (hi[1] - lo[1]) / 2.0 + t);
+            for (c, h, height) in [
+                ([lo[0] - t / 2.0, cy], [t / 2.0, hy], TRAY_FRONT_WALL_HEIGHT_M),
+                ([hi[0] + t / 2.0, cy], [t / 2.0, hy], TRAY_WALL_HEIGHT_M),
+                ([cx, lo[1] - t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+                ([cx, hi[1] + t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+            ]
+            .into_iter()
+            .filter(|w| w.2 > 0.0)
+            {
+                s.push(Primitive {
+                    shape: Shape::Cuboid { pose: Isometry3::translation(c[0], c[1], height / 2.0), half: Vector3::new(h[0], h[1], height / 2.0) },
+                    look: Look::Plain([235, 235, 230]),
+                    label: 0,
+                });
+            }
+        }
+        let held_shape = match w.held_object().shape {
+            HeldShape::Capsule { half_length, radius } => Shape::Capsule { a: held * Point3::new(0.0, 0.0, -half_length), b: held * Point3::new(0.0, 0.0, half_length), radius },
+            HeldShape::Cuboid { half } => Shape::Cuboid { pose: held, half: Vector3::from(half) },
+        };
+        s.push(Primitive { shape: held_shape, look: Look::Plain([200, 200, 210]), label: 0 });
+        // The gripper body above the bubbles, and the bubbles.
+        s.push(Primitive { shape: Shape::Cuboid { pose: ee * Isometry3::translation(0.0, 0.0, 0.06), half: Vector3::new(0.03, 0.1, 0.03) }, look: Look::Plain([60, 60, 70]), label: 0 });
         for b in [1u8, 2] {
-            let c = ee * BubbleModel::camera_in_ee(b) * Point3::new(0.0, 0.0, 0.012);
+            let c = ee * BubbleModel::camera_in_ee(b, w.held_object()) * Point3::new(0.0, 0.0, 0.012);
             s.push(Primitive { shape: Shape::Sphere { centre: c, radius: 0.03 }, look: Look::Plain([150, 190, 230]), label: 0 });
         }
         s
@@ -197,7 +307,8 @@ impl Episode {
     pub fn bubble_readings(&self) -> [BubbleReading; 2] {
         let (rod, force) = (self.world.rod_in_ee(), self.world.grip_force_ee());
         let m = &self.config.bubble;
-        [m.render(1, &rod, &self.rod_reference, &force), m.render(2, &rod, &self.rod_reference, &force)]
+        let held = self.world.held_object();
+        [m.render(1, held, &rod, &self.rod_reference, &force), m.render(2, held, &rod, &self.rod_reference, &force)]
     }
 
     /// Advances one physics step and emits what is due at the new time.
@@ -217,11 +328,13 @@ impl Episode {
                 transforms.push(TransformStamped {
                     header: header(EE_FRAME),
                     child_frame_id: format!("bubble_{b}_depth_optical_frame"),
-                    transform: ros_transform(&BubbleModel::camera_in_ee(b)),
+                    transform: ros_transform(&BubbleModel::camera_in_ee(b, self.world.held_object())),
                 });
             }
             sink.emit(&topics::TF_STATIC, stamp, TFMessage { transforms });
-            sink.emit(&topics::SIM_SCENARIO, stamp, std_msgs::String { data: format!("task: box_pushing\nbox: {}\nseed: {}\n", c.box_config.name(), c.seed) });
+            let kinds: Vec<&str> = self.world.objects().iter().map(|o| if matches!(o, SimObject::Soft { .. }) { "soft" } else { "rigid" }).collect();
+            let text = format!("task: {}\nscenario: {}\nseed: {}\nobjects: [{}]\n", c.scenario.task(), c.scenario.name(), c.seed, kinds.join(", "));
+            sink.emit(&topics::SIM_SCENARIO, stamp, std_msgs::String { data: text });
             self.tf_sent = true;
         }
         if self.step % c.clock_every == 0 {
@@ -255,18 +368,64 @@ impl Episode {
                 sink.emit(&topics::camera_masks(i), stamp, image(header(&frame), cam.width, cam.height, "mono8", 1, f.labels));
                 sink.emit(&topics::camera_info(i), stamp, camera_info(header(&frame), cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy));
             }
-            let pts = self.box_particles_now();
-            let (x, y, z): (Vec<f32>, Vec<f32>, Vec<f32>) = (pts.iter().map(|p| p.x).collect(), pts.iter().map(|p| p.y).collect(), pts.iter().map(|p| p.z).collect());
-            let object = vec![1u32; pts.len()];
-            if let Ok(b) = CloudBuilder::new(pts.len()).column("x", &x).and_then(|b| b.column("y", &y)).and_then(|b| b.column("z", &z)).and_then(|b| b.column("object", &object)) {
+            let (mut x, mut y, mut z, mut object) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for (k, pts) in self.particles_now().iter().enumerate() {
+                for p in pts {
+                    x.push(p.x);
+                    y.push(p.y);
+                    z.push(p.z);
+                    object.push((k + 1) as u32);
+                }
+            }
+            if let Ok(b) = CloudBuilder::new(x.len()).column("x", &x).and_then(|b| b.column("y", &y)).and_then(|b| b.column("z", &z)).and_then(|b| b.column("object", &object)) {
                 sink.emit(&topics::SIM_PARTICLES, stamp, b.build(header(BASE_FRAME)));
             }
-            let mut poses = vec![TransformStamped { header: header(BASE_FRAME), child_frame_id: "object_1".into(), transform: ros_transform(&self.world.box_pose()) }];
+            let mut poses: Vec<TransformStamped> = (0..self.world.objects().len())
+                .map(|k| TransformStamped { header: header(BASE_FRAME), child_frame_id: format!("object_{}", k + 1), transform: ros_transform(&self.world.object_pose(k)) })
+                .collect();
             for (k, p) in self.world.loose_poses().iter().enumerate() {
                 poses.push(TransformStamped { header: header(BASE_FRAME), child_frame_id: format!("object_1_loose_{k}"), transform: ros_transform(p) });
             }
-            poses.push(TransformStamped { header: header(BASE_FRAME), child_frame_id: "rod".into(), transform: ros_transform(&self.world.rod_pose()) });
+            poses.push(TransformStamped { header: header(BASE_FRAME), child_frame_id: "held_object".into(), transform: ros_transform(&self.world.rod_pose()) });
             sink.emit(&topics::SIM_OBJECT_POSES, stamp, TFMessage { transforms: poses });
+        }
+    }
+}
+
+/// 20 particles on an object's surface, farthest-point sampled at its rest shape.
+fn sample_particles(obj: &SimObject) -> Vec<(usize, Point3<f32>)> {
+    match obj {
+        SimObject::Rigid { half, .. } => {
+            let grid = box_surface_grid(half, 0.005);
+            farthest_point_sampling(&grid, 20).into_iter().map(|i| (0, grid[i])).collect()
+        }
+        SimObject::Soft { grid, spacing_m, node_radius_m, .. } => {
+            // Candidate points on every ball's surface (26 directions) that are not inside a
+            // neighbouring ball; positions in the block's rest frame for the sampling.
+            let centre = |i: usize| {
+                let (a, b, c) = (i % grid[0], (i / grid[0]) % grid[1], i / (grid[0] * grid[1]));
+                Vector3::new(a as f32, b as f32, c as f32) * *spacing_m
+            };
+            let n = grid[0] * grid[1] * grid[2];
+            let mut candidates = Vec::new();
+            for i in 0..n {
+                for dx in -1i32..=1 {
+                    for dy in -1i32..=1 {
+                        for dz in -1i32..=1 {
+                            if (dx, dy, dz) == (0, 0, 0) {
+                                continue;
+                            }
+                            let d = Vector3::new(dx as f32, dy as f32, dz as f32).normalize() * *node_radius_m;
+                            let p = centre(i) + d;
+                            if (0..n).filter(|&j| j != i).all(|j| (p - centre(j)).norm() >= *node_radius_m) {
+                                candidates.push((i, Point3::from(d), Point3::from(p)));
+                            }
+                        }
+                    }
+                }
+            }
+            let rest: Vec<Point3<f32>> = candidates.iter().map(|c| c.2).collect();
+            farthest_point_sampling(&rest, 20).into_iter().map(|k| (candidates[k].0, candidates[k].1)).collect()
         }
     }
 }

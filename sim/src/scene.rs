@@ -80,3 +80,123 @@ pub const EE_PUSH_HEIGHT_M: f32 = 0.012 + ROD_HALF_LENGTH_M + ROD_RADIUS_M + ROD
 
 /// The bubbles face each other across the rod, 50 mm from its axis (45 mm inflation + squeeze).
 pub const BUBBLE_CAMERA_OFFSET_M: f32 = 0.05;
+
+/// What the bubbles hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HeldShape {
+    /// Along the object's z axis.
+    Capsule { half_length: f32, radius: f32 },
+    Cuboid { half: [f32; 3] },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldObject {
+    pub shape: HeldShape,
+    pub mass_kg: f32,
+    /// The object's centre sits this far below the grip point, along the end effector's -z.
+    pub grip_offset_m: f32,
+}
+
+impl HeldObject {
+    /// Half of the object's width across the grip (along the end effector's y).
+    pub fn half_width_y(&self) -> f32 {
+        match self.shape {
+            HeldShape::Capsule { radius, .. } => radius,
+            HeldShape::Cuboid { half } => half[1],
+        }
+    }
+
+    /// How far each bubble camera sits from the grip axis: the membrane apex (45 mm) minus a
+    /// 3 mm squeeze, beyond the held object's surface.
+    pub fn bubble_camera_offset_m(&self) -> f32 {
+        self.half_width_y() + BUBBLE_CAMERA_OFFSET_M - ROD_RADIUS_M
+    }
+
+    /// Distance from the grip point down to the object's lowest point.
+    pub fn reach_below_grip_m(&self) -> f32 {
+        self.grip_offset_m
+            + match self.shape {
+                HeldShape::Capsule { half_length, radius } => half_length + radius,
+                HeldShape::Cuboid { half } => half[2],
+            }
+    }
+}
+
+/// The rod of the box-pushing task.
+pub const ROD: HeldObject = HeldObject {
+    shape: HeldShape::Capsule { half_length: ROD_HALF_LENGTH_M, radius: ROD_RADIUS_M },
+    mass_kg: ROD_MASS_KG,
+    grip_offset_m: ROD_GRIP_OFFSET_M,
+};
+
+/// The object to insert in the dense-packing task: 5 x 4 x 10 cm, held near its top.
+pub const PACKING_HELD: HeldObject = HeldObject { shape: HeldShape::Cuboid { half: [0.025, 0.02, 0.05] }, mass_kg: 0.15, grip_offset_m: 0.035 };
+
+/// The tray of the dense-packing task: inner extent (base frame), wall heights and thickness.
+pub const TRAY_INNER_MIN: [f32; 2] = [0.40, -0.115];
+pub const TRAY_INNER_MAX: [f32; 2] = [0.565, 0.115];
+pub const TRAY_WALL_M: f32 = 0.01;
+pub const TRAY_WALL_HEIGHT_M: f32 = 0.06;
+/// The tray is open on the side facing the robot (no front wall), so the held object pushes the
+/// front row at the objects' full height.
+pub const TRAY_FRONT_WALL_HEIGHT_M: f32 = 0.0;
+/// End-effector height for pushing in the tray: the held object's bottom 6 mm above the table.
+pub const EE_PACKING_HEIGHT_M: f32 = 0.006 + 0.035 + 0.05;
+
+/// One object in the tray.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrayObject {
+    /// A rigid carton with these half extents and mass.
+    Rigid { half: [f32; 3], mass_kg: f32 },
+    /// A soft block: a grid of balls joined by springs, which compresses and recovers.
+    Soft { nodes: [usize; 3], spacing_m: f32, node_radius_m: f32, mass_kg: f32, stiffness_n_m: f32 },
+}
+
+impl TrayObject {
+    pub fn half_extents(&self) -> [f32; 3] {
+        match *self {
+            TrayObject::Rigid { half, .. } => half,
+            TrayObject::Soft { nodes, spacing_m, node_radius_m, .. } => {
+                let h = |n: usize| (n as f32 - 1.0) * spacing_m / 2.0 + node_radius_m;
+                [h(nodes[0]), h(nodes[1]), h(nodes[2])]
+            }
+        }
+    }
+
+    pub fn is_soft(&self) -> bool {
+        matches!(self, TrayObject::Soft { .. })
+    }
+}
+
+/// A packed tray: objects and their centres on the table (x, y).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PackingLayout {
+    pub objects: Vec<(TrayObject, [f32; 2])>,
+}
+
+impl PackingLayout {
+    /// Two rows of three packed front to back with 2 mm to spare: the front row (nearer the
+    /// robot) at x = 0.445, the back row at x = 0.523 against the tray's back wall. Which are soft
+    /// (at least one soft and one rigid), their sizes and masses come from `rng`.
+    pub fn rows_2x3(rng: &mut crate::rng::Rng) -> PackingLayout {
+        let mut soft: Vec<bool> = (0..6).map(|_| rng.unit() < 0.5).collect();
+        if soft.iter().all(|s| *s) {
+            soft[(rng.next_u64() % 6) as usize] = false;
+        }
+        if !soft.iter().any(|s| *s) {
+            soft[(rng.next_u64() % 3) as usize] = true;
+        }
+        let mut objects = Vec::new();
+        for (i, s) in soft.into_iter().enumerate() {
+            let (row, col) = (i / 3, i % 3);
+            let centre = [0.445 + 0.078 * row as f32, -0.075 + 0.075 * col as f32];
+            let obj = if s {
+                TrayObject::Soft { nodes: [3, 2, 2], spacing_m: 0.026, node_radius_m: 0.0125, mass_kg: rng.range(0.08, 0.15), stiffness_n_m: rng.range(20.0, 45.0) }
+            } else {
+                TrayObject::Rigid { half: [rng.range(0.034, 0.038), rng.range(0.030, 0.034), rng.range(0.022, 0.03)], mass_kg: rng.range(0.1, 0.3) }
+            };
+            objects.push((obj, centre));
+        }
+        PackingLayout { objects }
+    }
+}

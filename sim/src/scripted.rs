@@ -59,3 +59,34 @@ pub fn wait<S: Sink>(episode: &mut Episode, steps: u64, sink: &mut S) {
         episode.step(sink);
     }
 }
+
+/// A push in the dense-packing tray: from the robot's side (-x), the held object moves along +x
+/// toward an object's centre, over the tray's low front wall, then backs out and lifts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PackingPush {
+    /// Centre (x, y) of the object pushed toward.
+    pub object_centre: [f32; 2],
+    /// The object's half extent along x.
+    pub object_half_x: f32,
+    /// Sideways offset of the contact from the object's centre line (metres).
+    pub lateral_offset_m: f32,
+    /// How far the held object travels past first contact (metres).
+    pub length_m: f32,
+}
+
+impl PackingPush {
+    pub fn waypoints(&self) -> Vec<EeTarget> {
+        use crate::scene::{EE_PACKING_HEIGHT_M, PACKING_HELD};
+        let held_half_x = match PACKING_HELD.shape {
+            crate::scene::HeldShape::Cuboid { half } => half[0],
+            crate::scene::HeldShape::Capsule { radius, .. } => radius,
+        };
+        let x0 = self.object_centre[0] - self.object_half_x - held_half_x - 0.02;
+        let y = self.object_centre[1] + self.lateral_offset_m;
+        let start = Vector3::new(x0, y, EE_PACKING_HEIGHT_M);
+        let end = start + Vector3::new(0.02 + self.length_m, 0.0, 0.0);
+        let up = Vector3::new(0.0, 0.0, 0.06);
+        let at = |p: Vector3<f32>| EeTarget { position: p, yaw_rad: 0.0 };
+        vec![at(start + up), at(start), at(end), at(start), at(start + up)]
+    }
+}

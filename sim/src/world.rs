@@ -53,7 +53,7 @@ impl Default for ControllerConfig {
         ControllerConfig {
             max_speed_m_s: 0.05,
             max_yaw_rate_rad_s: 0.5,
-            workspace_min: [0.15, -0.45, EE_PUSH_HEIGHT_M - 0.005],
+            workspace_min: [0.15, -0.45, EE_PACKING_HEIGHT_M - 0.005],
             workspace_max: [0.85, 0.45, 0.45],
         }
     }
@@ -84,7 +84,8 @@ pub struct EeTarget {
 /// The rapier world of one episode.
 pub struct World {
     config: WorldConfig,
-    box_config: BoxConfig,
+    /// `Some` in the box-pushing task.
+    box_config: Option<BoxConfig>,
     gravity: Vector3<f32>,
     params: IntegrationParameters,
     pipeline: PhysicsPipeline,
@@ -97,8 +98,9 @@ pub struct World {
     multibody_joints: MultibodyJointSet,
     ccd: CCDSolver,
     ee: RigidBodyHandle,
-    rod: RigidBodyHandle,
-    box_body: RigidBodyHandle,
+    held: RigidBodyHandle,
+    held_object: HeldObject,
+    objects: Vec<SimObject>,
     loose: Vec<RigidBodyHandle>,
     grip: ImpulseJointHandle,
     /// The grip's rest pose of the rod in the end-effector frame (moves when the rod slips).
@@ -113,6 +115,69 @@ const GROUP_TABLE: Group = Group::GROUP_1;
 const GROUP_BOX: Group = Group::GROUP_2;
 const GROUP_ROD: Group = Group::GROUP_3;
 const GROUP_LOOSE: Group = Group::GROUP_4;
+const GROUP_TRAY: Group = Group::GROUP_5;
+
+/// An object of the scene the cameras and the ground truth know about.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimObject {
+    Rigid { body: RigidBodyHandle, half: Vector3<f32> },
+    /// Balls on springs, in grid order (x fastest, then y, then z).
+    Soft { nodes: Vec<RigidBodyHandle>, grid: [usize; 3], spacing_m: f32, node_radius_m: f32 },
+}
+
+/// Bodies and colliders common to both tasks: the table, the end effector and the held object
+/// on its spring-damper grip.
+struct Base {
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    joints: ImpulseJointSet,
+    ee: RigidBodyHandle,
+    held: RigidBodyHandle,
+    grip: ImpulseJointHandle,
+    grip_rest: Isometry3<f32>,
+    ee_pose: Isometry3<f32>,
+}
+
+fn base(config: &WorldConfig, held_object: &HeldObject, ee_start: &EeTarget) -> Base {
+    let mut bodies = RigidBodySet::new();
+    let mut colliders = ColliderSet::new();
+    let mut joints = ImpulseJointSet::new();
+    // Table: a fixed slab whose top is z = 0.
+    let table = bodies.insert(RigidBodyBuilder::fixed().translation(vector![0.5, 0.0, -0.05]));
+    colliders.insert_with_parent(
+        ColliderBuilder::cuboid(1.0, 1.0, 0.05)
+            .friction(config.table_friction)
+            .collision_groups(InteractionGroups::new(GROUP_TABLE, GROUP_BOX | GROUP_ROD | GROUP_LOOSE)),
+        table,
+        &mut bodies,
+    );
+    // End effector (kinematic, no collider) and the held object on a spring-damper grip.
+    let ee_pose = Isometry3::from_parts(Translation3::from(ee_start.position), ee_rotation(ee_start.yaw_rad));
+    let ee = bodies.insert(RigidBodyBuilder::kinematic_position_based().position(ee_pose));
+    let grip_rest = Isometry3::translation(0.0, 0.0, -held_object.grip_offset_m);
+    let held = bodies.insert(RigidBodyBuilder::dynamic().position(ee_pose * grip_rest).ccd_enabled(true).angular_damping(0.5).can_sleep(false));
+    let shape = match held_object.shape {
+        HeldShape::Capsule { half_length, radius } => ColliderBuilder::capsule_z(half_length, radius),
+        HeldShape::Cuboid { half } => ColliderBuilder::cuboid(half[0], half[1], half[2]),
+    };
+    colliders.insert_with_parent(
+        shape.mass(held_object.mass_kg).friction(0.5).collision_groups(InteractionGroups::new(GROUP_ROD, GROUP_TABLE | GROUP_BOX | GROUP_TRAY)),
+        held,
+        &mut bodies,
+    );
+    let g = config.grip;
+    let mut joint = GenericJointBuilder::new(JointAxesMask::empty()).local_frame1(Isometry3::identity()).local_frame2(grip_rest.inverse()).build();
+    for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
+        joint.set_motor_model(axis, MotorModel::ForceBased);
+        joint.set_motor_position(axis, 0.0, g.linear_stiffness_n_m, g.linear_damping_n_s_m);
+    }
+    for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+        joint.set_motor_model(axis, MotorModel::ForceBased);
+        joint.set_motor_position(axis, 0.0, g.angular_stiffness_nm_rad, g.angular_damping_nm_s_rad);
+    }
+    let grip = joints.insert(ee, held, joint, true);
+    Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose }
+}
 
 /// The end effector pointing down with `yaw` about the base z axis.
 pub fn ee_rotation(yaw: f32) -> UnitQuaternion<f32> {
@@ -123,19 +188,7 @@ impl World {
     /// A world with the box (configuration `box_config`) at `box_pose_xy_yaw` on the table and the
     /// end effector at `ee_start`.
     pub fn box_pushing(config: WorldConfig, box_config: BoxConfig, box_pose_xy_yaw: [f32; 3], ee_start: EeTarget) -> World {
-        let mut bodies = RigidBodySet::new();
-        let mut colliders = ColliderSet::new();
-        let mut joints = ImpulseJointSet::new();
-
-        // Table: a fixed slab whose top is z = 0.
-        let table = bodies.insert(RigidBodyBuilder::fixed().translation(vector![0.5, 0.0, -0.05]));
-        colliders.insert_with_parent(
-            ColliderBuilder::cuboid(1.0, 1.0, 0.05)
-                .friction(config.table_friction)
-                .collision_groups(InteractionGroups::new(GROUP_TABLE, GROUP_BOX | GROUP_ROD | GROUP_LOOSE)),
-            table,
-            &mut bodies,
-        );
+        let Base { mut bodies, mut colliders, joints, ee, held, grip, grip_rest, ee_pose } = base(&config, &ROD, &ee_start);
 
         // Box: a hollow shell with fixed weights (no collisions, mass only) or loose pieces.
         let [hx, hy, hz] = BOX_HALF_EXTENTS;
@@ -165,10 +218,7 @@ impl World {
         }
         for (c, half, mass) in box_config.weights() {
             colliders.insert_with_parent(
-                ColliderBuilder::cuboid(half, half, half)
-                    .translation(vector![c[0], c[1], c[2]])
-                    .mass(mass)
-                    .collision_groups(InteractionGroups::none()),
+                ColliderBuilder::cuboid(half, half, half).translation(vector![c[0], c[1], c[2]]).mass(mass).collision_groups(InteractionGroups::none()),
                 box_body,
                 &mut bodies,
             );
@@ -180,44 +230,120 @@ impl World {
             let p = box_iso * local;
             let h = bodies.insert(RigidBodyBuilder::dynamic().translation(p.coords).rotation(box_iso.rotation.scaled_axis()).can_sleep(false));
             colliders.insert_with_parent(
-                ColliderBuilder::cuboid(half, half, half)
-                    .mass(mass)
-                    .friction(0.3)
-                    .collision_groups(InteractionGroups::new(GROUP_LOOSE, GROUP_BOX | GROUP_LOOSE)),
+                ColliderBuilder::cuboid(half, half, half).mass(mass).friction(0.3).collision_groups(InteractionGroups::new(GROUP_LOOSE, GROUP_BOX | GROUP_LOOSE)),
                 h,
                 &mut bodies,
             );
             loose.push(h);
         }
+        let objects = vec![SimObject::Rigid { body: box_body, half: Vector3::from(BOX_HALF_EXTENTS) }];
+        Self::assemble(config, Some(box_config), bodies, colliders, joints, ee, held, ROD, objects, loose, grip, grip_rest, ee_pose, ee_start)
+    }
 
-        // End effector (kinematic, no collider) and the rod on a spring-damper grip.
-        let ee_pose = Isometry3::from_parts(Translation3::from(ee_start.position), ee_rotation(ee_start.yaw_rad));
-        let ee = bodies.insert(RigidBodyBuilder::kinematic_position_based().position(ee_pose));
-        let grip_rest = Isometry3::translation(0.0, 0.0, -ROD_GRIP_OFFSET_M);
-        let rod = bodies.insert(RigidBodyBuilder::dynamic().position(ee_pose * grip_rest).ccd_enabled(true).angular_damping(0.5).can_sleep(false));
-        colliders.insert_with_parent(
-            ColliderBuilder::capsule_z(ROD_HALF_LENGTH_M, ROD_RADIUS_M)
-                .mass(ROD_MASS_KG)
-                .friction(0.5)
-                .collision_groups(InteractionGroups::new(GROUP_ROD, GROUP_TABLE | GROUP_BOX)),
-            rod,
-            &mut bodies,
-        );
-        let g = config.grip;
-        let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
-            .local_frame1(Isometry3::identity())
-            .local_frame2(grip_rest.inverse())
-            .build();
-        for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
-            joint.set_motor_model(axis, MotorModel::ForceBased);
-            joint.set_motor_position(axis, 0.0, g.linear_stiffness_n_m, g.linear_damping_n_s_m);
+    /// A tray of rigid and soft objects in rows, and an object to insert held in the grip.
+    pub fn dense_packing(config: WorldConfig, layout: &PackingLayout, ee_start: EeTarget) -> World {
+        let Base { mut bodies, mut colliders, mut joints, ee, held, grip, grip_rest, ee_pose } = base(&config, &PACKING_HELD, &ee_start);
+        let objects_group = InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_BOX | GROUP_TRAY);
+        // The tray's walls (its floor is the table): high at the back and sides, low at the front.
+        let tray = bodies.insert(RigidBodyBuilder::fixed());
+        let (lo, hi, t) = (TRAY_INNER_MIN, TRAY_INNER_MAX, TRAY_WALL_M);
+        let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+        let (hx, hy) = ((hi[0] - lo[0]) / 2.0 + t, (hi[1] - lo[1]) / 2.0 + t);
+        let walls = [
+            ([lo[0] - t / 2.0, cy], [t / 2.0, hy], TRAY_FRONT_WALL_HEIGHT_M),
+            ([hi[0] + t / 2.0, cy], [t / 2.0, hy], TRAY_WALL_HEIGHT_M),
+            ([cx, lo[1] - t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+            ([cx, hi[1] + t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+        ];
+        for (c, h, height) in walls.into_iter().filter(|w| w.2 > 0.0) {
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(h[0], h[1], height / 2.0)
+                    .translation(vector![c[0], c[1], height / 2.0])
+                    .friction(0.3)
+                    .collision_groups(InteractionGroups::new(GROUP_TRAY, GROUP_BOX | GROUP_ROD)),
+                tray,
+                &mut bodies,
+            );
         }
-        for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
-            joint.set_motor_model(axis, MotorModel::ForceBased);
-            joint.set_motor_position(axis, 0.0, g.angular_stiffness_nm_rad, g.angular_damping_nm_s_rad);
+        let mut objects = Vec::new();
+        for (obj, centre) in &layout.objects {
+            match *obj {
+                TrayObject::Rigid { half, mass_kg } => {
+                    let body = bodies.insert(RigidBodyBuilder::dynamic().translation(vector![centre[0], centre[1], half[2] + 0.0005]).can_sleep(false));
+                    colliders.insert_with_parent(
+                        ColliderBuilder::cuboid(half[0], half[1], half[2]).mass(mass_kg).friction(0.4).collision_groups(objects_group),
+                        body,
+                        &mut bodies,
+                    );
+                    objects.push(SimObject::Rigid { body, half: Vector3::from(half) });
+                }
+                TrayObject::Soft { nodes: grid, spacing_m, node_radius_m, mass_kg, stiffness_n_m } => {
+                    let n = grid[0] * grid[1] * grid[2];
+                    let offset = |i: usize, n: usize| (i as f32 - (n as f32 - 1.0) / 2.0) * spacing_m;
+                    let mut nodes = Vec::with_capacity(n);
+                    let mut positions = Vec::with_capacity(n);
+                    for k in 0..grid[2] {
+                        for j in 0..grid[1] {
+                            for i in 0..grid[0] {
+                                let p = vector![centre[0] + offset(i, grid[0]), centre[1] + offset(j, grid[1]), node_radius_m + k as f32 * spacing_m + 0.0005];
+                                let body = bodies.insert(RigidBodyBuilder::dynamic().translation(p).linear_damping(1.0).angular_damping(1.0).can_sleep(false));
+                                colliders.insert_with_parent(
+                                    ColliderBuilder::ball(node_radius_m).mass(mass_kg / n as f32).friction(0.3).collision_groups(objects_group),
+                                    body,
+                                    &mut bodies,
+                                );
+                                nodes.push(body);
+                                positions.push(p);
+                            }
+                        }
+                    }
+                    // Springs between neighbours along the axes and the face diagonals.
+                    for a in 0..n {
+                        for b in a + 1..n {
+                            let d = positions[b] - positions[a];
+                            if d.norm() > spacing_m * 1.5 {
+                                continue;
+                            }
+                            let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
+                                .local_frame1(Isometry3::translation(d.x, d.y, d.z))
+                                .local_frame2(Isometry3::identity())
+                                .contacts_enabled(false)
+                                .build();
+                            for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
+                                joint.set_motor_model(axis, MotorModel::ForceBased);
+                                joint.set_motor_position(axis, 0.0, stiffness_n_m, 0.4);
+                            }
+                            for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+                                joint.set_motor_model(axis, MotorModel::ForceBased);
+                                joint.set_motor_position(axis, 0.0, 0.002, 0.0002);
+                            }
+                            joints.insert(nodes[a], nodes[b], joint, true);
+                        }
+                    }
+                    objects.push(SimObject::Soft { nodes, grid, spacing_m, node_radius_m });
+                }
+            }
         }
-        let grip = joints.insert(ee, rod, joint, true);
+        Self::assemble(config, None, bodies, colliders, joints, ee, held, PACKING_HELD, objects, Vec::new(), grip, grip_rest, ee_pose, ee_start)
+    }
 
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        config: WorldConfig,
+        box_config: Option<BoxConfig>,
+        bodies: RigidBodySet,
+        colliders: ColliderSet,
+        joints: ImpulseJointSet,
+        ee: RigidBodyHandle,
+        held: RigidBodyHandle,
+        held_object: HeldObject,
+        objects: Vec<SimObject>,
+        loose: Vec<RigidBodyHandle>,
+        grip: ImpulseJointHandle,
+        grip_rest: Isometry3<f32>,
+        ee_pose: Isometry3<f32>,
+        ee_start: EeTarget,
+    ) -> World {
         let params = IntegrationParameters { dt: config.dt_s, ..IntegrationParameters::default() };
         World {
             config,
@@ -234,8 +360,9 @@ impl World {
             multibody_joints: MultibodyJointSet::new(),
             ccd: CCDSolver::new(),
             ee,
-            rod,
-            box_body,
+            held,
+            held_object,
+            objects,
             loose,
             grip,
             grip_rest,
@@ -246,8 +373,35 @@ impl World {
         }
     }
 
-    pub fn box_config(&self) -> BoxConfig {
+    pub fn box_config(&self) -> Option<BoxConfig> {
         self.box_config
+    }
+
+    pub fn held_object(&self) -> &HeldObject {
+        &self.held_object
+    }
+
+    pub fn objects(&self) -> &[SimObject] {
+        &self.objects
+    }
+
+    /// A body's pose (identity for a handle that is not in the world).
+    pub fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f32> {
+        self.bodies.get(h).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
+    }
+
+    /// An object's pose: a rigid body's, or for a soft block the centroid of its balls with the
+    /// orientation of its first ball.
+    pub fn object_pose(&self, k: usize) -> Isometry3<f32> {
+        match self.objects.get(k) {
+            Some(SimObject::Rigid { body, .. }) => self.body_pose(*body),
+            Some(SimObject::Soft { nodes, .. }) => {
+                let c = nodes.iter().map(|h| self.body_pose(*h).translation.vector).sum::<Vector3<f32>>() / nodes.len().max(1) as f32;
+                let r = nodes.first().map(|h| self.body_pose(*h).rotation).unwrap_or_else(UnitQuaternion::identity);
+                Isometry3::from_parts(Translation3::from(c), r)
+            }
+            None => Isometry3::identity(),
+        }
     }
 
     pub fn dt_s(&self) -> f32 {
@@ -344,12 +498,14 @@ impl World {
         self.ee_yaw
     }
 
+    /// The held object's pose (the rod in box pushing).
     pub fn rod_pose(&self) -> Isometry3<f32> {
-        self.bodies.get(self.rod).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
+        self.body_pose(self.held)
     }
 
+    /// The first object's pose (the box in box pushing).
     pub fn box_pose(&self) -> Isometry3<f32> {
-        self.bodies.get(self.box_body).map(|b| *b.position()).unwrap_or_else(Isometry3::identity)
+        self.object_pose(0)
     }
 
     pub fn loose_poses(&self) -> Vec<Isometry3<f32>> {
@@ -372,10 +528,7 @@ impl World {
         -(self.grip_rest.rotation * dev.translation.vector) * self.config.grip.linear_stiffness_n_m
     }
 
-    /// The box's linear and angular speed (m/s, rad/s).
-    pub fn box_speed(&self) -> (f32, f32) {
-        self.bodies.get(self.box_body).map(|b| (b.linvel().norm(), b.angvel().norm())).unwrap_or((0.0, 0.0))
-    }
+
 }
 
 /// The end-effector orientation as franka_ros2 reports and takes it: the gripper's z axis points

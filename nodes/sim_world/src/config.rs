@@ -2,14 +2,14 @@
 
 use node_runtime::NodeConfig;
 use serde::Deserialize;
-use sim::scene::BoxConfig;
+use sim::episode::Scenario;
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimWorldConfig {
-    /// `box_pushing` (dense packing is not simulated yet).
+    /// `box_pushing` or `dense_packing`.
     pub task: String,
-    /// The box configuration: box_1, box_2, box_3 or box_4.
+    /// box_pushing: box_1, box_2, box_3 or box_4; dense_packing: rows_2x3.
     pub scenario: String,
     pub seed: u64,
     /// Simulated seconds per wall second; 0 runs as fast as the machine allows.
@@ -23,12 +23,8 @@ impl Default for SimWorldConfig {
 }
 
 /// Checks a task and scenario pair; the error names the bad field.
-pub fn parse_scenario(task: &str, scenario: &str) -> Result<BoxConfig, String> {
-    match task {
-        "box_pushing" => BoxConfig::from_name(scenario).ok_or_else(|| format!("scenario '{scenario}' is not a box (box_1, box_2, box_3, box_4)")),
-        "dense_packing" => Err("task 'dense_packing' is not simulated yet (only box_pushing)".into()),
-        other => Err(format!("task '{other}' is unknown (box_pushing)")),
-    }
+pub fn parse_scenario(task: &str, scenario: &str) -> Result<Scenario, String> {
+    Scenario::parse(task, scenario)
 }
 
 impl NodeConfig for SimWorldConfig {

@@ -40,8 +40,8 @@ pub struct SimCore {
 
 impl SimCore {
     pub fn new(config: SimWorldConfig) -> Result<SimCore, String> {
-        let box_config = parse_scenario(&config.task, &config.scenario)?;
-        let episode = Episode::new(EpisodeConfig::box_pushing(box_config, config.seed));
+        let scenario = parse_scenario(&config.task, &config.scenario)?;
+        let episode = Episode::new(EpisodeConfig::new(scenario, config.seed));
         Ok(SimCore { config, episode, bad_commands: 0 })
     }
 
@@ -68,7 +68,12 @@ impl SimCore {
     /// Starts a new episode; empty fields keep the current task and scenario.
     pub fn reset(&mut self, req: &ResetWorld_Request) -> ResetWorld_Response {
         let task = if req.task.is_empty() { self.config.task.clone() } else { req.task.clone() };
-        let scenario = if req.scenario.is_empty() { self.config.scenario.clone() } else { req.scenario.clone() };
+        // A new task with no scenario named takes that task's default scenario.
+        let scenario = match (req.scenario.is_empty(), task == self.config.task) {
+            (false, _) => req.scenario.clone(),
+            (true, true) => self.config.scenario.clone(),
+            (true, false) => String::new(),
+        };
         let next = SimWorldConfig { task, scenario, seed: req.seed, ..self.config.clone() };
         match SimCore::new(next.clone()) {
             Ok(core) => {
@@ -131,9 +136,13 @@ mod tests {
         let mut core = SimCore::new(SimWorldConfig::default()).unwrap();
         let r = core.reset(&ResetWorld_Request { task: String::new(), scenario: "box_4".into(), seed: 9 });
         assert!(r.success, "{}", r.message);
-        assert_eq!(core.episode().config().box_config, sim::scene::BoxConfig::Box4);
+        let box4 = sim::episode::Scenario::BoxPushing(sim::scene::BoxConfig::Box4);
+        assert_eq!(core.episode().config().scenario, box4);
+        let r = core.reset(&ResetWorld_Request { task: "dense_packing".into(), scenario: "rows_9x9".into(), seed: 1 });
+        assert!(!r.success && r.message.contains("rows_9x9"), "{}", r.message);
+        assert_eq!(core.episode().config().scenario, box4, "a failed reset keeps the episode");
         let r = core.reset(&ResetWorld_Request { task: "dense_packing".into(), scenario: String::new(), seed: 1 });
-        assert!(!r.success && r.message.contains("not simulated yet"));
-        assert_eq!(core.episode().config().box_config, sim::scene::BoxConfig::Box4, "a failed reset keeps the episode");
+        assert!(r.success, "{}", r.message);
+        assert_eq!(core.episode().config().scenario, sim::episode::Scenario::DensePacking);
     }
 }
