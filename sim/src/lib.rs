@@ -2,16 +2,24 @@
 //! sensors the real drivers provide, rendered from it. Pure: no DDS, no clock, no files; the
 //! `sim_world` node wraps it.
 //!
-//! - [`world`]: table, box of unknown mass distribution (the paper's four configurations), rod held
-//!   compliantly between the bubbles (spring-damper grip that slips), simulated impedance control;
+//! - [`world`]: box pushing (table, box of unknown mass distribution in the paper's four
+//!   configurations, rod held compliantly between the bubbles by a spring-damper grip that slips)
+//!   and dense packing (a tray of rigid cartons and soft blocks of balls on springs, and an object
+//!   to insert held in the grip), with a simulated Cartesian impedance controller;
 //! - [`scene`]: sizes and masses of the paper's objects;
 //! - [`bubble`]: the Soft-Bubbles' depth, flow and force, from the rod's pose in the grip;
 //! - [`camera`]: the RGB-D cameras (depth, colour, label masks), ray-cast;
 //! - [`shapes`]: the ray intersections both renderers use;
 //! - [`particles`]: ground-truth surface particles with fixed correspondence;
-//! - [`episode`]: an episode with every sensor on its topic and rate, emitted into a [`episode::Sink`].
+//! - [`episode`]: an episode with every sensor on its topic and rate, emitted into a [`episode::Sink`];
+//! - [`scripted`]: pushes as macro-actions (direction, contact point, length) turned into waypoints;
+//! - [`picture`]: PNG pictures of frames, depth and flow.
 //!
-//! Not yet here: dense packing.
+//! Why rapier: a maintained pure-Rust engine (no C++ toolchain beyond what tch needs), with a
+//! deterministic mode (`enhanced-determinism`) so that a seed reproduces an episode bit for bit,
+//! spring-damper joint motors for the compliant grip and the soft blocks, and CCD for the thin rod.
+//! Simplified, and said so where it is done: the bubbles' membranes are rendered from the held
+//! object's pose rather than simulated as soft bodies; soft objects are balls on springs.
 
 pub mod bubble;
 pub mod camera;
