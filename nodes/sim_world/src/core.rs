@@ -112,7 +112,7 @@ mod tests {
         assert!((t.yaw_rad - 0.4).abs() < 1e-5 && (t.position.x - 0.5).abs() < 1e-6);
         assert!(target_from_command(&cmd("world", franka_orientation(0.0))).unwrap_err().contains("frame_id"));
         let mut bad = cmd("", franka_orientation(0.0));
-        bad.pose.orientation.w *= 2.0;
+        bad.pose.orientation.x *= 2.0;
         assert!(target_from_command(&bad).unwrap_err().contains("unit quaternion"));
         let mut nan = cmd("", franka_orientation(0.0));
         nan.pose.position.x = f64::NAN;
