@@ -188,7 +188,8 @@ impl World {
     /// A world with the box (configuration `box_config`) at `box_pose_xy_yaw` on the table and the
     /// end effector at `ee_start`.
     pub fn box_pushing(config: WorldConfig, box_config: BoxConfig, box_pose_xy_yaw: [f32; 3], ee_start: EeTarget) -> World {
-        let Base { mut bodies, mut colliders, joints, ee, held, grip, grip_rest, ee_pose } = base(&config, &ROD, &ee_start);
+        let mut b = base(&config, &ROD, &ee_start);
+        let (bodies, colliders) = (&mut b.bodies, &mut b.colliders);
 
         // Box: a hollow shell with fixed weights (no collisions, mass only) or loose pieces.
         let [hx, hy, hz] = BOX_HALF_EXTENTS;
@@ -213,14 +214,14 @@ impl World {
                     .friction(config.box_friction)
                     .collision_groups(InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_LOOSE)),
                 box_body,
-                &mut bodies,
+                bodies,
             );
         }
         for (c, half, mass) in box_config.weights() {
             colliders.insert_with_parent(
                 ColliderBuilder::cuboid(half, half, half).translation(vector![c[0], c[1], c[2]]).mass(mass).collision_groups(InteractionGroups::none()),
                 box_body,
-                &mut bodies,
+                bodies,
             );
         }
         let mut loose = Vec::new();
@@ -232,17 +233,18 @@ impl World {
             colliders.insert_with_parent(
                 ColliderBuilder::cuboid(half, half, half).mass(mass).friction(0.3).collision_groups(InteractionGroups::new(GROUP_LOOSE, GROUP_BOX | GROUP_LOOSE)),
                 h,
-                &mut bodies,
+                bodies,
             );
             loose.push(h);
         }
         let objects = vec![SimObject::Rigid { body: box_body, half: Vector3::from(BOX_HALF_EXTENTS) }];
-        Self::assemble(config, Some(box_config), bodies, colliders, joints, ee, held, ROD, objects, loose, grip, grip_rest, ee_pose, ee_start)
+        Self::assemble(config, Some(box_config), b, ROD, objects, loose, ee_start)
     }
 
     /// A tray of rigid and soft objects in rows, and an object to insert held in the grip.
     pub fn dense_packing(config: WorldConfig, layout: &PackingLayout, ee_start: EeTarget) -> World {
-        let Base { mut bodies, mut colliders, mut joints, ee, held, grip, grip_rest, ee_pose } = base(&config, &PACKING_HELD, &ee_start);
+        let mut b = base(&config, &PACKING_HELD, &ee_start);
+        let (bodies, colliders, joints) = (&mut b.bodies, &mut b.colliders, &mut b.joints);
         let objects_group = InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_BOX | GROUP_TRAY);
         // The tray's walls (its floor is the table): high at the back and sides, low at the front.
         let tray = bodies.insert(RigidBodyBuilder::fixed());
@@ -262,7 +264,7 @@ impl World {
                     .friction(0.3)
                     .collision_groups(InteractionGroups::new(GROUP_TRAY, GROUP_BOX | GROUP_ROD)),
                 tray,
-                &mut bodies,
+                bodies,
             );
         }
         let mut objects = Vec::new();
@@ -273,7 +275,7 @@ impl World {
                     colliders.insert_with_parent(
                         ColliderBuilder::cuboid(half[0], half[1], half[2]).mass(mass_kg).friction(0.4).collision_groups(objects_group),
                         body,
-                        &mut bodies,
+                        bodies,
                     );
                     objects.push(SimObject::Rigid { body, half: Vector3::from(half) });
                 }
@@ -290,7 +292,7 @@ impl World {
                                 colliders.insert_with_parent(
                                     ColliderBuilder::ball(node_radius_m).mass(mass_kg / n as f32).friction(0.3).collision_groups(objects_group),
                                     body,
-                                    &mut bodies,
+                                    bodies,
                                 );
                                 nodes.push(body);
                                 positions.push(p);
@@ -324,26 +326,11 @@ impl World {
                 }
             }
         }
-        Self::assemble(config, None, bodies, colliders, joints, ee, held, PACKING_HELD, objects, Vec::new(), grip, grip_rest, ee_pose, ee_start)
+        Self::assemble(config, None, b, PACKING_HELD, objects, Vec::new(), ee_start)
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn assemble(
-        config: WorldConfig,
-        box_config: Option<BoxConfig>,
-        bodies: RigidBodySet,
-        colliders: ColliderSet,
-        joints: ImpulseJointSet,
-        ee: RigidBodyHandle,
-        held: RigidBodyHandle,
-        held_object: HeldObject,
-        objects: Vec<SimObject>,
-        loose: Vec<RigidBodyHandle>,
-        grip: ImpulseJointHandle,
-        grip_rest: Isometry3<f32>,
-        ee_pose: Isometry3<f32>,
-        ee_start: EeTarget,
-    ) -> World {
+    fn assemble(config: WorldConfig, box_config: Option<BoxConfig>, base: Base, held_object: HeldObject, objects: Vec<SimObject>, loose: Vec<RigidBodyHandle>, ee_start: EeTarget) -> World {
+        let Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose } = base;
         let params = IntegrationParameters { dt: config.dt_s, ..IntegrationParameters::default() };
         World {
             config,
