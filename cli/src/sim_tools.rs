@@ -48,14 +48,15 @@ pub fn snapshot(task: &str, scenario: &str, seed: u64, out: &Path) -> Result<Vec
     let scene = ep.scene();
     for (i, cam) in ep.config().cameras.iter().enumerate() {
         let f = cam.render(&scene);
-        save(format!("cam_{i}_color.png"), cam.width, cam.height, &f.rgb)?;
+        let (w, h) = (cam.pinhole.width, cam.pinhole.height);
+        save(format!("cam_{i}_color.png"), w, h, &f.rgb)?;
         if i == 0 {
-            save("cam_0_depth.png".into(), cam.width, cam.height, &depth_to_rgb(&f.depth_mm, 500, 1200))?;
+            save("cam_0_depth.png".into(), w, h, &depth_to_rgb(&f.depth_mm, 500, 1200))?;
             let masks: Vec<u8> = f.labels.iter().flat_map(|&l| if l == 0 { [0, 0, 0] } else { [255, 200, 0] }).collect();
-            save("cam_0_masks.png".into(), cam.width, cam.height, &masks)?;
+            save("cam_0_masks.png".into(), w, h, &masks)?;
         }
     }
-    let m = ep.config().bubble;
+    let m = ep.config().bubble.pinhole;
     for (j, r) in ep.bubble_readings().iter().enumerate() {
         let (_, max) = r.flow_stats();
         let k = 4;

@@ -15,17 +15,13 @@
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+use crate::camera::Pinhole;
 use crate::scene::{HeldObject, HeldShape};
 use crate::shapes::{ray_capsule, ray_obb};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BubbleModel {
-    pub width: u32,
-    pub height: u32,
-    pub fx: f32,
-    pub fy: f32,
-    pub cx: f32,
-    pub cy: f32,
+    pub pinhole: Pinhole,
     /// Camera to membrane apex at rest (the paper inflates to 45 mm).
     pub apex_depth_m: f32,
     /// Radius of curvature of the rest dome.
@@ -36,7 +32,7 @@ pub struct BubbleModel {
 
 impl Default for BubbleModel {
     fn default() -> Self {
-        BubbleModel { width: 80, height: 60, fx: 55.0, fy: 55.0, cx: 40.0, cy: 30.0, apex_depth_m: 0.045, curvature_radius_m: 0.06, contact_band_m: 0.0015 }
+        BubbleModel { pinhole: Pinhole { width: 80, height: 60, fx: 55.0, fy: 55.0, cx: 40.0, cy: 30.0 }, apex_depth_m: 0.045, curvature_radius_m: 0.06, contact_band_m: 0.0015 }
     }
 }
 
@@ -83,10 +79,6 @@ impl BubbleModel {
         (a - a * a * (d.x * d.x + d.y * d.y) / (2.0 * self.curvature_radius_m)).max(0.5 * a)
     }
 
-    fn ray(&self, u: u32, v: u32) -> Vector3<f32> {
-        Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
-    }
-
     /// Renders bubble `bubble` given the held object's pose in the end-effector frame now and in
     /// the reference (no-shear) frame, and the grip spring's force on it (end-effector frame).
     pub fn render(&self, bubble: u8, held: &HeldObject, rod_in_ee: &Isometry3<f32>, rod_ref_in_ee: &Isometry3<f32>, grip_force_ee: &Vector3<f32>) -> BubbleReading {
@@ -100,12 +92,13 @@ impl BubbleModel {
             }
             HeldShape::Cuboid { half } => ray_obb(&Point3::origin(), d, &rod, &Vector3::from(half)).map(|h| h.0),
         };
-        let n = (self.width * self.height) as usize;
+        let k = &self.pinhole;
+        let n = k.pixels();
         let (mut depth_mm, mut flow_px) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let mut max_flow = 0.0f32;
-        for v in 0..self.height {
-            for u in 0..self.width {
-                let d = self.ray(u, v);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let d = k.ray(u, v);
                 let rest = self.rest_depth(&d);
                 let hit = hit_held(&d).filter(|t| *t < rest);
                 let depth = hit.unwrap_or(rest);
@@ -116,7 +109,7 @@ impl BubbleModel {
                     let p = Point3::from(d * rest);
                     let q = motion * p;
                     if q.z > 1e-4 {
-                        f = [press * (self.fx * q.x / q.z - self.fx * d.x), press * (self.fy * q.y / q.z - self.fy * d.y)];
+                        f = [press * k.fx * (q.x / q.z - d.x), press * k.fy * (q.y / q.z - d.y)];
                         max_flow = max_flow.max((f[0] * f[0] + f[1] * f[1]).sqrt());
                     }
                 }

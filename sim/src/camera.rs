@@ -6,16 +6,52 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 
 use crate::shapes::{ray_capsule, ray_obb, ray_sphere, ray_table, Hit};
 
-/// A pinhole camera and its optical frame in the base frame (z forward, x right, y down).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CameraModel {
-    pub name: String,
+/// Pinhole intrinsics (no distortion), shared by the scene cameras and the bubble cameras.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
     pub width: u32,
     pub height: u32,
     pub fx: f32,
     pub fy: f32,
     pub cx: f32,
     pub cy: f32,
+}
+
+impl Pinhole {
+    /// The ray through the centre of pixel (u, v) in the optical frame, scaled so that z = 1.
+    pub fn ray(&self, u: u32, v: u32) -> Vector3<f32> {
+        Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
+    }
+
+    /// Number of pixels.
+    pub fn pixels(&self) -> usize {
+        (self.width * self.height) as usize
+    }
+
+    /// The CameraInfo of these intrinsics (plumb_bob with zero distortion).
+    pub fn camera_info(&self, header: msgs::std_msgs::Header) -> msgs::sensor_msgs::CameraInfo {
+        let (fx, fy, cx, cy) = (self.fx as f64, self.fy as f64, self.cx as f64, self.cy as f64);
+        msgs::sensor_msgs::CameraInfo {
+            header,
+            height: self.height,
+            width: self.width,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x: 0,
+            binning_y: 0,
+            roi: Default::default(),
+        }
+    }
+}
+
+/// A pinhole camera and its optical frame in the base frame (z forward, x right, y down).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraModel {
+    pub name: String,
+    pub pinhole: Pinhole,
     pub pose: Isometry3<f32>,
     /// Farthest return (metres); beyond it the depth is 0.
     pub max_range_m: f32,
@@ -41,12 +77,7 @@ impl CameraModel {
                 let eye = Point3::new(centre.x + 0.7 * a.cos(), centre.y + 0.7 * a.sin(), 0.55);
                 CameraModel {
                     name: format!("cam_{i}"),
-                    width: 320,
-                    height: 240,
-                    fx: 280.0,
-                    fy: 280.0,
-                    cx: 160.0,
-                    cy: 120.0,
+                    pinhole: Pinhole { width: 320, height: 240, fx: 280.0, fy: 280.0, cx: 160.0, cy: 120.0 },
                     pose: look_at(eye, Point3::new(centre.x, centre.y, 0.02)),
                     max_range_m: 3.0,
                 }
@@ -135,15 +166,15 @@ pub struct CameraFrame {
 impl CameraModel {
     /// Renders the scene: nearest hit per pixel.
     pub fn render(&self, scene: &[Primitive]) -> CameraFrame {
-        let n = (self.width * self.height) as usize;
+        let k = &self.pinhole;
+        let n = k.pixels();
         let mut frame = CameraFrame { depth_mm: vec![0; n], rgb: vec![0; 3 * n], labels: vec![0; n] };
         let o = Point3::from(self.pose.translation.vector);
         let light = Vector3::new(0.3, 0.2, 1.0).normalize();
         let view_z = self.pose.rotation * Vector3::z();
-        for v in 0..self.height {
-            for u in 0..self.width {
-                let local = Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0);
-                let d = self.pose.rotation * local;
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let d = self.pose.rotation * k.ray(u, v);
                 let dn = d.norm();
                 let mut best: Option<(f32, Vector3<f32>, &Primitive)> = None;
                 for prim in scene {
@@ -164,7 +195,7 @@ impl CameraModel {
                         }
                     }
                 }
-                let i = (v * self.width + u) as usize;
+                let i = (v * k.width + u) as usize;
                 if let Some((t, nrm, prim)) = best {
                     let p = o + d * t;
                     let z = (p - o).dot(&view_z);
@@ -194,12 +225,7 @@ mod tests {
         // Looking straight down from 0.5 m: every pixel of the table is 500 mm away.
         let cam = CameraModel {
             name: "top".into(),
-            width: 8,
-            height: 6,
-            fx: 10.0,
-            fy: 10.0,
-            cx: 4.0,
-            cy: 3.0,
+            pinhole: Pinhole { width: 8, height: 6, fx: 10.0, fy: 10.0, cx: 4.0, cy: 3.0 },
             pose: Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.5), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::PI)),
             max_range_m: 3.0,
         };

@@ -9,7 +9,7 @@ use msgs::builtin_interfaces::Time;
 use msgs::geometry_msgs::{Pose, PoseStamped, Quaternion, Transform, TransformStamped, Vector3 as RosVector3};
 use msgs::pointcloud::CloudBuilder;
 use msgs::rosgraph_msgs::Clock;
-use msgs::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
+use msgs::sensor_msgs::Image;
 use msgs::std_msgs::{self, Float32MultiArray, Header};
 use msgs::tf2_msgs::TFMessage;
 use msgs::topics::{self, Topic};
@@ -139,24 +139,6 @@ fn ros_pose(iso: &Isometry3<f32>) -> Pose {
 fn ros_transform(iso: &Isometry3<f32>) -> Transform {
     let p = ros_pose(iso);
     Transform { translation: RosVector3 { x: p.position.x, y: p.position.y, z: p.position.z }, rotation: p.orientation }
-}
-
-/// A pinhole CameraInfo (no distortion).
-pub fn camera_info(header: Header, width: u32, height: u32, fx: f32, fy: f32, cx: f32, cy: f32) -> CameraInfo {
-    let (fx, fy, cx, cy) = (fx as f64, fy as f64, cx as f64, cy as f64);
-    CameraInfo {
-        header,
-        height,
-        width,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
-        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-        binning_x: 0,
-        binning_y: 0,
-        roi: RegionOfInterest::default(),
-    }
 }
 
 /// Builds an Image from row-major pixels of `channels` values of `bytes_per_value` each.
@@ -346,12 +328,12 @@ impl Episode {
             sink.emit(&topics::CURRENT_POSE, stamp, PoseStamped { header: header(BASE_FRAME), pose: ros_pose(&reported) });
         }
         if self.step % c.bubble_every == 0 {
-            let m = c.bubble;
+            let m = c.bubble.pinhole;
             for (b, r) in topics::BUBBLES.into_iter().zip(self.bubble_readings()) {
                 let frame = format!("bubble_{b}_depth_optical_frame");
                 let depth: Vec<u8> = r.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
                 sink.emit(&topics::bubble_depth(b), stamp, image(header(&frame), m.width, m.height, "16UC1", 2, depth));
-                sink.emit(&topics::bubble_depth_info(b), stamp, camera_info(header(&frame), m.width, m.height, m.fx, m.fy, m.cx, m.cy));
+                sink.emit(&topics::bubble_depth_info(b), stamp, m.camera_info(header(&frame)));
                 let flow: Vec<u8> = r.flow_px.iter().flat_map(|f| f[0].to_le_bytes().into_iter().chain(f[1].to_le_bytes())).collect();
                 sink.emit(&topics::bubble_flow(b), stamp, image(header(&frame), m.width, m.height, "32FC2", 8, flow));
                 sink.emit(&topics::bubble_force(b), stamp, Float32MultiArray::vector("force", r.force.to_vec()));
@@ -363,10 +345,11 @@ impl Episode {
                 let f = cam.render(&scene);
                 let frame = format!("{}_color_optical_frame", cam.name);
                 let depth: Vec<u8> = f.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
-                sink.emit(&topics::camera_color(i), stamp, image(header(&frame), cam.width, cam.height, "rgb8", 3, f.rgb));
-                sink.emit(&topics::camera_depth(i), stamp, image(header(&frame), cam.width, cam.height, "16UC1", 2, depth));
-                sink.emit(&topics::camera_masks(i), stamp, image(header(&frame), cam.width, cam.height, "mono8", 1, f.labels));
-                sink.emit(&topics::camera_info(i), stamp, camera_info(header(&frame), cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy));
+                let k = &cam.pinhole;
+                sink.emit(&topics::camera_color(i), stamp, image(header(&frame), k.width, k.height, "rgb8", 3, f.rgb));
+                sink.emit(&topics::camera_depth(i), stamp, image(header(&frame), k.width, k.height, "16UC1", 2, depth));
+                sink.emit(&topics::camera_masks(i), stamp, image(header(&frame), k.width, k.height, "mono8", 1, f.labels));
+                sink.emit(&topics::camera_info(i), stamp, k.camera_info(header(&frame)));
             }
             let (mut x, mut y, mut z, mut object) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for (k, pts) in self.particles_now().iter().enumerate() {
