@@ -5,5 +5,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 launch_scripts/setup.sh
-# Two cores: build with both, run test binaries one test at a time where they use DDS (see tests/).
+# The end-to-end tests start the workspace's binaries (sim_world, robopack) from target/debug,
+# which `cargo test` alone does not build.
+cargo build --workspace --bins
 cargo test --workspace --no-fail-fast "$@"
