@@ -110,6 +110,7 @@ fn demo_launch_runs_the_graph_and_stops_cleanly() {
     for t in ["/cam_0/color/image_raw", "/bubble_1/flow", "/bubble_2/force", "/franka_robot_state_broadcaster/current_pose", "/sim/particles"] {
         assert!(info.topic(t).is_some_and(|t| t.message_count > 5), "{t} missing or empty in the demo recording\n{stderr}");
     }
+    assert_eq!(info.topic("/clock").map(|t| t.type_name.as_str()), Some("rosgraph_msgs/msg/Clock"), "/clock recorded with the wrong type");
     let poses: Vec<f64> = rosbag2::Bag::open(&out)
         .unwrap()
         .messages()

@@ -221,12 +221,11 @@ impl RosNode {
             .collect();
         out.sort();
         out.dedup();
-        // ros2-client declares its own /clock reader with the wrong type (builtin_interfaces/Time);
-        // where the real rosgraph_msgs/Clock is also there, that artefact is not a topic anyone
-        // publishes and would mislead recorders and `topic list`.
-        if out.iter().any(|t| t.name == "/clock" && t.type_name == "rosgraph_msgs/msg/Clock") {
-            out.retain(|t| !(t.name == "/clock" && t.type_name == "builtin_interfaces/msg/Time"));
-        }
+        // ros2-client declares its own /clock reader with the wrong type (builtin_interfaces/Time),
+        // in every process, so it is "discovered" at once, before any real publisher. No ROS 2
+        // node publishes that type on /clock (rosgraph_msgs/Clock is the type), and recorders and
+        // `topic list` would be misled by it; the real /clock shows up when its publisher does.
+        out.retain(|t| !(t.name == "/clock" && t.type_name == "builtin_interfaces/msg/Time"));
         out
     }
 
