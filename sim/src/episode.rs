@@ -3,7 +3,7 @@
 //! cameras and the ground truth at 10 Hz, `/tf_static` once. Time is the episode's own (sim time
 //! from a fixed start), never the wall clock, so a seed reproduces an episode bit for bit.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 use msgs::builtin_interfaces::Time;
 use msgs::geometry_msgs::{Pose, PoseStamped, Quaternion, Transform, TransformStamped, Vector3 as RosVector3};
@@ -306,11 +306,16 @@ impl Episode {
                 .iter()
                 .map(|cam| TransformStamped { header: header(BASE_FRAME), child_frame_id: format!("{}_color_optical_frame", cam.name), transform: ros_transform(&cam.pose) })
                 .collect();
+            // The bubbles ride on the end effector. Their extrinsics are given relative to the
+            // end-effector frame that /franka_robot_state_broadcaster/current_pose reports (z axis
+            // pointing down: Rz(yaw) Rx(pi)), so that current_pose * extrinsic = the camera in the
+            // base frame. The world's own end-effector frame is Rz(yaw), hence the Rx(pi) here.
+            let flip = Isometry3::from_parts(Translation3::identity(), franka_orientation(0.0)).inverse();
             for b in topics::BUBBLES {
                 transforms.push(TransformStamped {
                     header: header(EE_FRAME),
                     child_frame_id: format!("bubble_{b}_depth_optical_frame"),
-                    transform: ros_transform(&BubbleModel::camera_in_ee(b, self.world.held_object())),
+                    transform: ros_transform(&(flip * BubbleModel::camera_in_ee(b, self.world.held_object()))),
                 });
             }
             sink.emit(&topics::TF_STATIC, stamp, TFMessage { transforms });
