@@ -32,7 +32,7 @@ pub struct BubbleModel {
 
 impl Default for BubbleModel {
     fn default() -> Self {
-        BubbleModel { pinhole: Pinhole { width: 80, height: 60, fx: 55.0, fy: 55.0, cx: 40.0, cy: 30.0 }, apex_depth_m: 0.045, curvature_radius_m: 0.06, contact_band_m: 0.0015 }
+        BubbleModel { pinhole: Pinhole { width: 80, height: 60, fx: 55.0, fy: 55.0, cx: 39.5, cy: 29.5 }, apex_depth_m: 0.045, curvature_radius_m: 0.06, contact_band_m: 0.0015 }
     }
 }
 

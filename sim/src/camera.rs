@@ -18,9 +18,11 @@ pub struct Pinhole {
 }
 
 impl Pinhole {
-    /// The ray through the centre of pixel (u, v) in the optical frame, scaled so that z = 1.
+    /// The ray through pixel (u, v) in the optical frame, scaled so that z = 1. As in ROS and
+    /// OpenCV, pixel centres sit at integer coordinates, so an image centred on the optical axis has
+    /// cx = (width - 1) / 2.
     pub fn ray(&self, u: u32, v: u32) -> Vector3<f32> {
-        Vector3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
+        Vector3::new((u as f32 - self.cx) / self.fx, (v as f32 - self.cy) / self.fy, 1.0)
     }
 
     /// Number of pixels.
@@ -77,7 +79,7 @@ impl CameraModel {
                 let eye = Point3::new(centre.x + 0.7 * a.cos(), centre.y + 0.7 * a.sin(), 0.55);
                 CameraModel {
                     name: format!("cam_{i}"),
-                    pinhole: Pinhole { width: 320, height: 240, fx: 280.0, fy: 280.0, cx: 160.0, cy: 120.0 },
+                    pinhole: Pinhole { width: 320, height: 240, fx: 280.0, fy: 280.0, cx: 159.5, cy: 119.5 },
                     pose: look_at(eye, Point3::new(centre.x, centre.y, 0.02)),
                     max_range_m: 3.0,
                 }
@@ -225,7 +227,7 @@ mod tests {
         // Looking straight down from 0.5 m: every pixel of the table is 500 mm away.
         let cam = CameraModel {
             name: "top".into(),
-            pinhole: Pinhole { width: 8, height: 6, fx: 10.0, fy: 10.0, cx: 4.0, cy: 3.0 },
+            pinhole: Pinhole { width: 8, height: 6, fx: 10.0, fy: 10.0, cx: 3.5, cy: 2.5 },
             pose: Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.5), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::PI)),
             max_range_m: 3.0,
         };

@@ -61,3 +61,34 @@ fn bubble_camera_pose_from_published_frames_matches_the_world() {
         }
     }
 }
+
+#[test]
+fn camera_info_projects_world_points_onto_their_pixels() {
+    // Project the box's top-face corners (4 mm inside) with the published K and extrinsic: where
+    // nothing nearer hides the point (the gripper may), the rendered mask says "object 1" at that
+    // pixel and the depth there is the point's z (within the rounding to a pixel).
+    let ep = Episode::new(EpisodeConfig::box_pushing(BoxConfig::Box1, 2));
+    let scene = ep.scene();
+    let pose = ep.world().box_pose();
+    let h = sim::scene::BOX_HALF_EXTENTS;
+    let mut checked = 0;
+    for cam in &ep.config().cameras {
+        let info = cam.pinhole.camera_info(Default::default());
+        let frame = cam.render(&scene);
+        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let p_world = pose * nalgebra::Point3::new(sx * (h[0] - 0.004), sy * (h[1] - 0.004), h[2] - 0.001);
+            let p = cam.pose.inverse_transform_point(&p_world);
+            let (u, v) = (info.k[0] * (p.x / p.z) as f64 + info.k[2], info.k[4] * (p.y / p.z) as f64 + info.k[5]);
+            let (ui, vi) = (u.round() as u32, v.round() as u32);
+            let i = (vi * info.width + ui) as usize;
+            let depth_m = frame.depth_mm[i] as f32 / 1000.0;
+            if depth_m < p.z - 0.01 && frame.labels[i] == 0 {
+                continue; // occluded by the robot
+            }
+            assert_eq!(frame.labels[i], 1, "{} pixel ({u:.2}, {v:.2}) of a box corner", cam.name);
+            assert!((depth_m - p.z).abs() < 0.006, "{}: depth {depth_m} vs {}", cam.name, p.z);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 12, "only {checked} of 16 corner views were unoccluded");
+}
