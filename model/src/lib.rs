@@ -3,11 +3,13 @@
 //! This crate starts with the pieces every model is built from: [`mlp::Mlp`], the multi-layer
 //! perceptron of the tactile autoencoder (2 layers, hidden 32) and of the graph network's node,
 //! edge and effect encoders (3 layers, width 150), and [`device`], which turns a config string
-//! into a tch device with a clear error when CUDA is asked for but absent. The autoencoder,
-//! particle graph, estimator and predictor build on them in later work.
+//! into a tch device with a clear error when CUDA is asked for but absent; and
+//! [`tactile_ae`], the tactile autoencoder with its training loop and checkpoints. The particle
+//! graph, estimator and predictor build on them in later work.
 
 pub mod device;
 pub mod mlp;
+pub mod tactile_ae;
 
 /// Errors of the model crate.
 #[derive(Debug, thiserror::Error)]
