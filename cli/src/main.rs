@@ -12,7 +12,9 @@
 mod bag;
 mod collect;
 mod launch;
+mod plot;
 mod sim_tools;
+mod train_tactile;
 mod topic;
 mod yaml_view;
 
@@ -93,6 +95,28 @@ enum Command {
         /// Camera frame rate (the real cameras run at up to 30 Hz; 10 by default).
         #[arg(long, default_value_t = 10.0)]
         camera_rate_hz: f64,
+    },
+    /// Train the tactile autoencoder on recorded bubble frames.
+    TrainTactile {
+        /// Bag directories, or directories holding bags.
+        #[arg(long, num_args = 1.., required = true)]
+        bags: Vec<std::path::PathBuf>,
+        /// Checkpoint path stem: writes STEM.safetensors, STEM.json and STEM.loss.png.
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        #[arg(long, default_value_t = 30)]
+        epochs: usize,
+        /// Share of the episodes held out for the reported reconstruction error (at least one).
+        #[arg(long, default_value_t = 0.2)]
+        held_out_fraction: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// relu (the paper) or tanh (the authors' code).
+        #[arg(long, default_value = "relu")]
+        activation: String,
+        /// cpu, cuda, cuda:N or auto.
+        #[arg(long, default_value = "cpu")]
+        device: String,
     },
     /// Simulated-world tools.
     Sim {
@@ -352,6 +376,20 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             for dir in collect::collect(&args)? {
                 println!("{}", dir.display());
             }
+            Ok(())
+        }
+        Command::TrainTactile { bags, output, epochs, held_out_fraction, seed, activation, device } => {
+            let activation = match activation.as_str() {
+                "relu" => robopack_model::mlp::Activation::Relu,
+                "tanh" => robopack_model::mlp::Activation::Tanh,
+                other => return Err(CliError::Usage(format!("--activation {other}: expected relu or tanh"))),
+            };
+            let config = robopack_model::tactile_ae::TactileAeConfig { activation, ..Default::default() };
+            let r = train_tactile::train(&train_tactile::TrainArgs { bags, output: output.clone(), epochs, held_out_fraction, seed, config, device })?;
+            println!(
+                "trained on {} signals, held out {}; reconstruction MSE (normalised units): train {:.3e}, held-out {:.3e}; {:.1} s; checkpoint {}; loss curve {}",
+                r.train_rows, r.held_out_rows, r.train_mse, r.held_out_mse, r.seconds, output.display(), r.curve.display()
+            );
             Ok(())
         }
         Command::Sim { command: SimCommand::Snapshot { task, scenario, seed, output } } => {

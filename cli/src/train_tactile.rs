@@ -1,0 +1,159 @@
+//! `robopack train-tactile --bags DIR... -o CKPT`: the tactile autoencoder trained on recorded
+//! bubble frames. Each bubble of each episode contributes its 20 particles' signals
+//! `<q_x, q_y, Q_x, Q_y, |Q|>` per frame (particle pixels fixed at the episode's first frame, as the
+//! node does); episodes are split into training and held-out sets; normalisation statistics come
+//! from the training set and are stored with the model.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use msgs::sensor_msgs::{CameraInfo, Image};
+use msgs::{cdr, topics};
+use robopack_model::tactile_ae::{self, TactileAeConfig, TactileAutoencoder, TactileCheckpointMeta};
+use rosbag2::Bag;
+use tactile::image::{DepthView, FlowView};
+use tactile::membrane::{membrane_points, Intrinsics, ParticlePixels};
+use tactile::signal::{point_signals, Normalizer};
+use tch::nn;
+
+use crate::plot::{log_plot_png, Series};
+use crate::CliError;
+
+/// Signals of one episode: both bubbles, every flow frame paired with the depth frame of the same
+/// stamp (or the nearest within 20 ms).
+pub fn episode_signals(bag: &Path) -> Result<Vec<[f32; 5]>, CliError> {
+    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
+    let mut rows = Vec::new();
+    for b in topics::BUBBLES {
+        let (dt, ft, it) = (topics::bubble_depth(b).name.to_string(), topics::bubble_flow(b).name.to_string(), topics::bubble_depth_info(b).name.to_string());
+        let depth: Vec<(i64, Image)> = msgs
+            .iter()
+            .filter(|m| m.topic == dt)
+            .map(|m| cdr::decode::<Image>(&m.data).map(|i| (i.header.stamp.as_nanos(), i)))
+            .collect::<Result<_, _>>()
+            .map_err(|e| err(e.to_string()))?;
+        let Some(info) = msgs.iter().find(|m| m.topic == it) else { continue };
+        let info: CameraInfo = cdr::decode(&info.data).map_err(|e| err(e.to_string()))?;
+        if depth.is_empty() {
+            continue;
+        }
+        let k = Intrinsics::from_camera_info(&info).map_err(|e| err(e.to_string()))?;
+        let d0 = DepthView::new(&depth[0].1, &dt).map_err(|e| err(e.to_string()))?;
+        let pixels = ParticlePixels::choose(&membrane_points(&d0, &k), 20, d0.width(), d0.height()).map_err(|e| err(e.to_string()))?;
+        for m in msgs.iter().filter(|m| m.topic == ft) {
+            let flow: Image = cdr::decode(&m.data).map_err(|e| err(e.to_string()))?;
+            let t = flow.header.stamp.as_nanos();
+            let paired = depth.iter().min_by_key(|(s, _)| (s - t).abs()).is_some_and(|(s, _)| (s - t).abs() <= 20_000_000);
+            if !paired {
+                continue;
+            }
+            let f = FlowView::new(&flow, &ft).map_err(|e| err(e.to_string()))?;
+            rows.extend(point_signals(&f, &pixels));
+        }
+    }
+    Ok(rows)
+}
+
+/// Every bag directory at or below `path` (a bag holds metadata.yaml).
+fn find_bags(path: &Path, out: &mut Vec<PathBuf>) {
+    if path.join("metadata.yaml").is_file() {
+        out.push(path.to_path_buf());
+        return;
+    }
+    if let Ok(entries) = std::fs::read_dir(path) {
+        let mut dirs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+        dirs.sort();
+        for d in dirs {
+            find_bags(&d, out);
+        }
+    }
+}
+
+pub struct TrainArgs {
+    pub bags: Vec<PathBuf>,
+    pub output: PathBuf,
+    pub epochs: usize,
+    pub held_out_fraction: f64,
+    pub seed: u64,
+    pub config: TactileAeConfig,
+    pub device: String,
+}
+
+/// What training reports.
+pub struct TrainReport {
+    pub train_rows: usize,
+    pub held_out_rows: usize,
+    pub train_mse: f64,
+    pub held_out_mse: f64,
+    pub seconds: f64,
+    pub curve: PathBuf,
+}
+
+pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
+    let mut bags = Vec::new();
+    for b in &args.bags {
+        find_bags(b, &mut bags);
+    }
+    if bags.len() < 2 {
+        return Err(CliError::Usage(format!("found {} bag(s) under {:?}; need at least 2 to hold one out", bags.len(), args.bags)));
+    }
+    if !(0.0..1.0).contains(&args.held_out_fraction) {
+        return Err(CliError::Usage("--held-out-fraction must be in [0, 1)".into()));
+    }
+    let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
+    // Held-out episodes: the last ones in path order, at least one.
+    let held = ((bags.len() as f64 * args.held_out_fraction).round() as usize).max(1);
+    let (train_bags, test_bags) = bags.split_at(bags.len() - held);
+    let collect = |set: &[PathBuf]| -> Result<Vec<[f32; 5]>, CliError> {
+        let mut rows = Vec::new();
+        for (i, b) in set.iter().enumerate() {
+            eprint!("\r[train-tactile] reading bags {}/{}   ", i + 1, set.len());
+            rows.extend(episode_signals(b)?);
+        }
+        eprintln!();
+        Ok(rows)
+    };
+    let train_raw = collect(train_bags)?;
+    let test_raw = collect(test_bags)?;
+    if train_raw.is_empty() || test_raw.is_empty() {
+        return Err(CliError::Usage("no bubble frames in the bags (topics /bubble_{1,2}/depth/image_rect_raw, /bubble_{1,2}/flow)".into()));
+    }
+    let norm = Normalizer::fit(&train_raw);
+    let normalise = |rows: &[[f32; 5]]| rows.iter().map(|r| norm.apply(r)).collect::<Vec<_>>();
+    let (train_x, test_x) = (tactile_ae::to_tensor(&normalise(&train_raw), device), tactile_ae::to_tensor(&normalise(&test_raw), device));
+
+    tch::manual_seed(args.seed as i64);
+    let vs = nn::VarStore::new(device);
+    let model = TactileAutoencoder::new(&vs.root(), &args.config).map_err(|e| CliError::Usage(e.to_string()))?;
+    let start = Instant::now();
+    let mut held_curve = Vec::new();
+    let width = 30;
+    let losses = tactile_ae::train(&vs, &model, &args.config, &train_x, args.epochs, args.seed, |epoch, loss| {
+        let held = tactile_ae::reconstruction_mse(&model, &test_x);
+        held_curve.push(held);
+        let filled = (epoch + 1) * width / args.epochs.max(1);
+        eprint!("\r[train-tactile] [{}{}] epoch {}/{} train {loss:.5} held-out {held:.5}", "#".repeat(filled), ".".repeat(width - filled), epoch + 1, args.epochs);
+    })
+    .map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
+    eprintln!();
+    let seconds = start.elapsed().as_secs_f64();
+    let train_mse = tactile_ae::reconstruction_mse(&model, &train_x);
+    let held_out_mse = tactile_ae::reconstruction_mse(&model, &test_x);
+    if let Some(dir) = args.output.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::Usage(format!("{}: {e}", dir.display())))?;
+    }
+    let meta = TactileCheckpointMeta {
+        config: args.config.clone(),
+        norm_mean: norm.mean.to_vec(),
+        norm_scale: norm.scale.to_vec(),
+        epochs: args.epochs,
+        train_mse,
+        validation_mse: Some(held_out_mse),
+    };
+    tactile_ae::save(&vs, &meta, &args.output).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
+    let curve = args.output.with_extension("loss.png");
+    log_plot_png(&curve, &[Series { values: &losses, colour: [30, 90, 200] }, Series { values: &held_curve, colour: [220, 80, 30] }], 640, 400)
+        .map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
+    Ok(TrainReport { train_rows: train_raw.len(), held_out_rows: test_raw.len(), train_mse, held_out_mse, seconds, curve })
+}
