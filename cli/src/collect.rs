@@ -16,7 +16,6 @@ use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
 use sim::scripted::{run_waypoints, wait, PackingPush, Push};
-use sim::world::SimObject;
 
 use crate::CliError;
 
@@ -98,10 +97,7 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
 fn random_packing_push(rng: &mut Rng, ep: &Episode) -> PackingPush {
     let k = (rng.next_u64() % 3) as usize;
     let c = ep.world().object_pose(k).translation;
-    let half_x = match &ep.world().objects()[k] {
-        SimObject::Rigid { half, .. } => half.x,
-        SimObject::Soft { grid, spacing_m, node_radius_m, .. } => (grid[0] as f32 - 1.0) * spacing_m / 2.0 + node_radius_m,
-    };
+    let half_x = ep.world().objects()[k].half_extents().x;
     PackingPush { object_centre: [c.x, c.y], object_half_x: half_x, lateral_offset_m: rng.range(-0.02, 0.02), length_m: rng.range(0.01, 0.04) }
 }
 

@@ -365,7 +365,8 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, std::future::pending()).await,
+        // These two stop cleanly on a signal themselves (main does not cancel them).
+        Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, node_runtime::shutdown_signal()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
         Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz } => {
             let boxes = boxes
@@ -400,7 +401,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             Ok(())
         }
         Command::Bag { command: BagCommand::Record { output, topics, all, duration_s, no_compression } } => {
-            record(output, topics, all, duration_s, no_compression, &ros, std::future::pending()).await
+            record(output, topics, all, duration_s, no_compression, &ros, node_runtime::shutdown_signal()).await
         }
         Command::Bag { command: BagCommand::Play { bag, rate, looped, topics, clock, delay_s } } => {
             if !(rate.is_finite() && rate > 0.0) {
@@ -446,15 +447,9 @@ fn main() -> ExitCode {
     };
     let result = rt.block_on(async {
         match cli.command {
-            // The launcher stops its children itself on a signal; it must not be cancelled.
-            Command::Launch { file } => match launch::LaunchFile::load(&file) {
-                Ok(f) => launch::run(f, node_runtime::shutdown_signal()).await,
-                Err(e) => Err(e),
-            },
-            // The recorder finishes its bag on a signal; it must not be cancelled either.
-            Command::Bag { command: BagCommand::Record { output, topics, all, duration_s, no_compression } } => {
-                record(output, topics, all, duration_s, no_compression, &ros, node_runtime::shutdown_signal()).await
-            }
+            // The launcher stops its children and the recorder finishes its bag on a signal:
+            // cancelling them would leave processes running or a bag without its summary.
+            command @ (Command::Launch { .. } | Command::Bag { command: BagCommand::Record { .. } }) => run(command, ros).await,
             command => tokio::select! {
                 r = run(command, ros) => r,
                 _ = node_runtime::shutdown_signal() => Ok(()),

@@ -252,18 +252,7 @@ impl Episode {
             }
         }
         if matches!(self.config.scenario, Scenario::DensePacking) {
-            let (lo, hi, t) = (TRAY_INNER_MIN, TRAY_INNER_MAX, TRAY_WALL_M);
-            let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
-            let (hx, hy) = ((hi[0] - lo[0]) / 2.0 + t, (hi[1] - lo[1]) / 2.0 + t);
-            for (c, h, height) in [
-                ([lo[0] - t / 2.0, cy], [t / 2.0, hy], TRAY_FRONT_WALL_HEIGHT_M),
-                ([hi[0] + t / 2.0, cy], [t / 2.0, hy], TRAY_WALL_HEIGHT_M),
-                ([cx, lo[1] - t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
-                ([cx, hi[1] + t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
-            ]
-            .into_iter()
-            .filter(|w| w.2 > 0.0)
-            {
+            for (c, h, height) in tray_walls() {
                 s.push(Primitive {
                     shape: Shape::Cuboid { pose: Isometry3::translation(c[0], c[1], height / 2.0), half: Vector3::new(h[0], h[1], height / 2.0) },
                     look: Look::Plain([235, 235, 230]),

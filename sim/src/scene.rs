@@ -140,6 +140,23 @@ pub const TRAY_WALL_HEIGHT_M: f32 = 0.06;
 /// The tray is open on the side facing the robot (no front wall), so the held object pushes the
 /// front row at the objects' full height.
 pub const TRAY_FRONT_WALL_HEIGHT_M: f32 = 0.0;
+/// The tray's walls as (centre x y, half extents x y, height), the front one (height 0) left out;
+/// the physics and the cameras both build the tray from this.
+pub fn tray_walls() -> Vec<([f32; 2], [f32; 2], f32)> {
+    let (lo, hi, t) = (TRAY_INNER_MIN, TRAY_INNER_MAX, TRAY_WALL_M);
+    let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+    let (hx, hy) = ((hi[0] - lo[0]) / 2.0 + t, (hi[1] - lo[1]) / 2.0 + t);
+    [
+        ([lo[0] - t / 2.0, cy], [t / 2.0, hy], TRAY_FRONT_WALL_HEIGHT_M),
+        ([hi[0] + t / 2.0, cy], [t / 2.0, hy], TRAY_WALL_HEIGHT_M),
+        ([cx, lo[1] - t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+        ([cx, hi[1] + t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
+    ]
+    .into_iter()
+    .filter(|w| w.2 > 0.0)
+    .collect()
+}
+
 /// End-effector height for pushing in the tray: the held object's bottom 6 mm above the table.
 pub const EE_PACKING_HEIGHT_M: f32 = 0.006 + 0.035 + 0.05;
 

@@ -125,6 +125,18 @@ pub enum SimObject {
     Soft { nodes: Vec<RigidBodyHandle>, grid: [usize; 3], spacing_m: f32, node_radius_m: f32 },
 }
 
+impl SimObject {
+    /// Half extents at rest (a soft block's: its ball grid plus the balls' radius).
+    pub fn half_extents(&self) -> Vector3<f32> {
+        match self {
+            SimObject::Rigid { half, .. } => *half,
+            SimObject::Soft { grid, spacing_m, node_radius_m, .. } => {
+                Vector3::from_fn(|i, _| (grid[i] as f32 - 1.0) * spacing_m / 2.0 + node_radius_m)
+            }
+        }
+    }
+}
+
 /// Bodies and colliders common to both tasks: the table, the end effector and the held object
 /// on its spring-damper grip.
 struct Base {
@@ -248,16 +260,7 @@ impl World {
         let objects_group = InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_BOX | GROUP_TRAY);
         // The tray's walls (its floor is the table): high at the back and sides, low at the front.
         let tray = bodies.insert(RigidBodyBuilder::fixed());
-        let (lo, hi, t) = (TRAY_INNER_MIN, TRAY_INNER_MAX, TRAY_WALL_M);
-        let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
-        let (hx, hy) = ((hi[0] - lo[0]) / 2.0 + t, (hi[1] - lo[1]) / 2.0 + t);
-        let walls = [
-            ([lo[0] - t / 2.0, cy], [t / 2.0, hy], TRAY_FRONT_WALL_HEIGHT_M),
-            ([hi[0] + t / 2.0, cy], [t / 2.0, hy], TRAY_WALL_HEIGHT_M),
-            ([cx, lo[1] - t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
-            ([cx, hi[1] + t / 2.0], [hx, t / 2.0], TRAY_WALL_HEIGHT_M),
-        ];
-        for (c, h, height) in walls.into_iter().filter(|w| w.2 > 0.0) {
+        for (c, h, height) in tray_walls() {
             colliders.insert_with_parent(
                 ColliderBuilder::cuboid(h[0], h[1], height / 2.0)
                     .translation(vector![c[0], c[1], height / 2.0])

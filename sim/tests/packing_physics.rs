@@ -31,10 +31,7 @@ fn extent_x(ep: &Episode, k: usize) -> f32 {
 fn push_into(seed: u64, k: usize) -> (f32, f32, f32, f32) {
     let mut ep = Episode::new(EpisodeConfig::dense_packing(seed));
     let c = ep.world().object_pose(k).translation;
-    let half_x = match &ep.world().objects()[k] {
-        SimObject::Rigid { half, .. } => half.x,
-        SimObject::Soft { grid, spacing_m, node_radius_m, .. } => (grid[0] as f32 - 1.0) * spacing_m / 2.0 + node_radius_m,
-    };
+    let half_x = ep.world().objects()[k].half_extents().x;
     let rest = extent_x(&ep, k);
     let wps = PackingPush { object_centre: [c.x, c.y], object_half_x: half_x, lateral_offset_m: 0.0, length_m: 0.03 }.waypoints();
     let mut peak = Peak(0.0);
