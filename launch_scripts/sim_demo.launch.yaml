@@ -1,12 +1,15 @@
 # The main job's process graph (`launch_scripts/demo.sh`): the simulated world with every sensor
 # the real drivers publish, a command moving the end effector (a stand-in until mppi_planner and
 # franka_bridge exist), and a recorder that captures everything for 8 s into a rosbag2 bag, then
-# stops the launch. Nodes are added here as they land (point_tracker, tactile_encoder, ...).
+# stops the launch. Nodes are added here as they land (tactile_encoder so far; point_tracker, ... next).
 # ROBOPACK_DEMO_OUT sets where the bag goes (default out/sim_demo_bag; it must not exist).
 processes:
   - name: sim_world
     exec: sim_world
     args: [--ros-args, --params-file, nodes/sim_world/config/sim_world.yaml, -p, scenario:=box_1]
+  - name: tactile_encoder
+    exec: tactile_encoder
+    args: [--ros-args, --params-file, nodes/tactile_encoder/config/tactile_encoder.yaml]
   - name: commander
     exec: robopack
     args: [pub, /cartesian_impedance_example_controller/equilibrium_pose, geometry_msgs/msg/PoseStamped,

@@ -157,6 +157,51 @@ pub fn train(
     Ok(losses)
 }
 
+/// Inference with a loaded checkpoint: raw signals in, codes out, normalised with the checkpoint's
+/// statistics (`clip((x - mean) / scale, +-2) / 2`, the same formula training used).
+pub struct TactileEncoder {
+    _vs: nn::VarStore,
+    model: TactileAutoencoder,
+    meta: TactileCheckpointMeta,
+    device: Device,
+}
+
+impl TactileEncoder {
+    pub fn load(stem: &Path, device: Device) -> Result<TactileEncoder, ModelError> {
+        let (vs, model, meta) = load(stem, device)?;
+        if meta.config.input_dim != 5 {
+            return Err(ModelError::Config(format!("{}: input_dim {} is not the 5-D tactile signal", stem.display(), meta.config.input_dim)));
+        }
+        Ok(TactileEncoder { _vs: vs, model, meta, device })
+    }
+
+    pub fn meta(&self) -> &TactileCheckpointMeta {
+        &self.meta
+    }
+
+    pub fn latent_dim(&self) -> usize {
+        self.meta.config.latent_dim as usize
+    }
+
+    /// The normalised model input for one raw signal.
+    pub fn normalise(&self, x: &[f32; 5]) -> [f32; 5] {
+        std::array::from_fn(|k| ((x[k] - self.meta.norm_mean[k]) / self.meta.norm_scale[k]).clamp(-2.0, 2.0) / 2.0)
+    }
+
+    /// Codes of raw signals `[N, 5]` as `N` rows of `latent_dim` values, in one batch, without
+    /// gradients.
+    pub fn encode(&self, raw: &[[f32; 5]]) -> Vec<Vec<f32>> {
+        if raw.is_empty() {
+            return Vec::new();
+        }
+        let rows: Vec<[f32; 5]> = raw.iter().map(|x| self.normalise(x)).collect();
+        let z = tch::no_grad(|| self.model.encode(&to_tensor(&rows, self.device))).to_device(Device::Cpu).contiguous();
+        let d = self.latent_dim();
+        let flat = Vec::<f32>::try_from(z.view([-1])).unwrap_or_default();
+        flat.chunks(d).map(|c| c.to_vec()).collect()
+    }
+}
+
 /// `[N, 5]` float tensor from rows.
 pub fn to_tensor(rows: &[[f32; 5]], device: Device) -> Tensor {
     let flat: Vec<f32> = rows.iter().flatten().copied().collect();

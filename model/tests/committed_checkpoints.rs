@@ -22,3 +22,24 @@ fn committed_tactile_checkpoints_load_and_encode() {
         assert!(err < 0.01, "{task}: reconstruction error {err}");
     }
 }
+
+#[test]
+fn the_inference_wrapper_normalises_like_training_and_batches() {
+    use robopack_model::tactile_ae::TactileEncoder;
+    let stem = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints/tactile/box_pushing");
+    let enc = TactileEncoder::load(&stem, Device::Cpu).unwrap();
+    let (_vs, model, meta) = load(&stem, Device::Cpu).unwrap();
+    let raw = [[0.0f32; 5], [1.5, -0.5, 0.2, -0.1, 2.0], [-30.0, 30.0, 5.0, -5.0, 40.0]];
+    let codes = enc.encode(&raw);
+    assert_eq!(codes.len(), 3);
+    for (x, z) in raw.iter().zip(&codes) {
+        // By hand: standardise, clip to +-2, halve; then the encoder alone.
+        let n: [f32; 5] = std::array::from_fn(|k| ((x[k] - meta.norm_mean[k]) / meta.norm_scale[k]).clamp(-2.0, 2.0) / 2.0);
+        let want = Vec::<f32>::try_from(tch::no_grad(|| model.encode(&to_tensor(&[n], Device::Cpu))).view([-1])).unwrap();
+        // A batch of 3 and a batch of 1 may round differently in the matrix product.
+        assert!(z.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-6), "{z:?} vs {want:?}");
+    }
+    let alone = &enc.encode(&raw[1..2])[0];
+    assert!(alone.iter().zip(&codes[1]).all(|(a, b)| (a - b).abs() < 1e-6));
+    assert!(enc.encode(&[]).is_empty());
+}

@@ -10,7 +10,8 @@
 //! - [`signal`]: the point-wise signal `<q_x, q_y, Q_x, Q_y, |Q|>` (paper eq. 4) and its
 //!   normalisation statistics.
 //!
-//! Not here yet: the autoencoder (model crate) and the `tactile_encoder` node.
+//! The autoencoder lives in the model crate (`robopack_model::tactile_ae`), the ROS node in
+//! `nodes/tactile_encoder`.
 
 pub mod image;
 pub mod membrane;
