@@ -8,6 +8,8 @@
 //! graph, estimator and predictor build on them in later work.
 
 pub mod device;
+pub mod dynamics;
+pub mod graph;
 pub mod mlp;
 pub mod tactile_ae;
 

@@ -1,0 +1,507 @@
+//! The state estimator g and the dynamics predictor f (paper sections 3.C-3.D, appendix A.2;
+//! DESIGN.md section 3, which lists what the authors' code does where the paper is silent).
+//!
+//! Both are the same graph network over object and tool particles ([`crate::graph`]):
+//! - node features: tool displacement this step (3, tool nodes only), the tactile codes at t-1
+//!   and t (2 x 5, tool nodes, estimator only), the offset from the node's object (or tool)
+//!   centroid (3) and the object's physics vector (16; zero for tool nodes): 32 for the
+//!   estimator, 22 for the predictor;
+//! - a node encoder, an edge encoder and an edge-effect MLP, each 3 layers of width 150; 3
+//!   propagation steps with sum aggregation, a node's state after a step being its code plus the
+//!   sum of its incoming effects (the brief lists no separate node-update MLP, so none is used);
+//! - per object, the mean of its nodes' states gives a rigid transform: Euler angles
+//!   `tanh(.) x 30 deg` and a translation `tanh(.) x 0.05 m`, applied to the offsets from the
+//!   object's centroid, plus (deformable objects) a bounded per-point residual.
+//!
+//! The estimator also keeps, per object, an LSTM (2 layers, hidden 150) over the pooled input
+//! features and node states; the physics vector is updated residually `xi <- xi + MLP(h)`.
+//! `xi_0 ~ N(0, 0.1^2)` and the LSTM state starts at zero. The state is an explicit value
+//! ([`EstimatorState`]) the caller keeps and passes back.
+//!
+//! The first layer of the edge encoder and of the effect MLP is split by input: the parts that
+//! depend on one node only are multiplied once per node and gathered per edge, so per-edge work
+//! starts at the second layer (the same function as a first layer on the concatenated input).
+//!
+//! Node order in a scene: object 0's points, object 1's, ..., then tool 0's, tool 1's.
+
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module, RNN};
+use tch::{Device, Kind, Tensor};
+
+use crate::graph::{aggregate, radius_graph, Graph};
+use crate::mlp::{Activation, Mlp, MlpConfig};
+use crate::ModelError;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DynamicsConfig {
+    pub hidden_dim: i64,
+    pub mlp_layers: usize,
+    pub propagation_steps: usize,
+    pub radius_m: f64,
+    pub physics_dim: i64,
+    pub tactile_dim: i64,
+    pub rotation_bound_deg: f64,
+    pub translation_bound_m: f64,
+    /// Per-point residual on top of the rigid motion (deformable objects; off for boxes).
+    pub residual: bool,
+    pub residual_bound_m: f64,
+    pub lstm_layers: i64,
+    pub lstm_hidden: i64,
+    pub physics_init_std: f64,
+    pub activation: Activation,
+}
+
+impl Default for DynamicsConfig {
+    /// The paper's and the authors' code's setting.
+    fn default() -> Self {
+        DynamicsConfig {
+            hidden_dim: 150,
+            mlp_layers: 3,
+            propagation_steps: 3,
+            radius_m: 0.15,
+            physics_dim: 16,
+            tactile_dim: 5,
+            rotation_bound_deg: 30.0,
+            translation_bound_m: 0.05,
+            residual: false,
+            residual_bound_m: 0.01,
+            lstm_layers: 2,
+            lstm_hidden: 150,
+            physics_init_std: 0.1,
+            activation: Activation::Relu,
+        }
+    }
+}
+
+/// How many objects and tools a scene has; each has `points` particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SceneLayout {
+    pub objects: i64,
+    pub tools: i64,
+    pub points: i64,
+}
+
+impl SceneLayout {
+    pub fn object_nodes(&self) -> i64 {
+        self.objects * self.points
+    }
+
+    pub fn tool_nodes(&self) -> i64 {
+        self.tools * self.points
+    }
+
+    pub fn nodes(&self) -> i64 {
+        self.object_nodes() + self.tool_nodes()
+    }
+}
+
+/// An MLP whose first layer takes its input in parts: `l0(concat(x_0, x_1, ..)) =
+/// sum_k W_k x_k + b`, so a part can be multiplied before it is gathered.
+#[derive(Debug)]
+struct SplitMlp {
+    first: Vec<nn::Linear>,
+    rest: Vec<nn::Linear>,
+    activation: Activation,
+}
+
+impl SplitMlp {
+    fn new(p: &nn::Path, parts: &[i64], hidden: i64, output: i64, layers: usize, activation: Activation) -> SplitMlp {
+        let first = parts
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| {
+                let out = if layers == 1 { output } else { hidden };
+                nn::linear(p / format!("l0_part{k}"), d, out, nn::LinearConfig { bias: k == 0, ..Default::default() })
+            })
+            .collect();
+        let rest = (1..layers).map(|i| nn::linear(p / format!("l{i}"), hidden, if i + 1 == layers { output } else { hidden }, Default::default())).collect();
+        SplitMlp { first, rest, activation }
+    }
+
+    /// `W_k x` (with the bias for part 0).
+    fn part(&self, k: usize, x: &Tensor) -> Tensor {
+        self.first[k].forward(x)
+    }
+
+    /// The rest of the MLP on the summed first-layer parts.
+    fn finish(&self, first: Tensor) -> Tensor {
+        let mut h = first;
+        for l in &self.rest {
+            h = l.forward(&self.activation.apply(&h));
+        }
+        h
+    }
+}
+
+/// Node encoder, edge encoder, effect MLP and the rigid/residual heads.
+#[derive(Debug)]
+struct GraphNet {
+    node_encoder: Mlp,
+    edge_encoder: SplitMlp,
+    effect: SplitMlp,
+    rigid_head: Mlp,
+    residual_head: Option<Mlp>,
+    cfg: DynamicsConfig,
+}
+
+impl GraphNet {
+    fn new(p: &nn::Path, cfg: &DynamicsConfig, node_input: i64) -> Result<GraphNet, ModelError> {
+        let h = cfg.hidden_dim;
+        let mlp = |i, o| MlpConfig { input_dim: i, hidden_dim: h, output_dim: o, layers: cfg.mlp_layers, activation: cfg.activation };
+        Ok(GraphNet {
+            node_encoder: Mlp::new(&(p / "node_encoder"), &mlp(node_input, h))?,
+            edge_encoder: SplitMlp::new(&(p / "edge_encoder"), &[4, h, h], h, h, cfg.mlp_layers, cfg.activation),
+            effect: SplitMlp::new(&(p / "effect"), &[h, h, h], h, h, cfg.mlp_layers, cfg.activation),
+            rigid_head: Mlp::new(&(p / "rigid_head"), &mlp(h, 6))?,
+            residual_head: if cfg.residual { Some(Mlp::new(&(p / "residual_head"), &mlp(h, 3))?) } else { None },
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// Node states after propagation: `x` `[M, F]` -> `[M, H]`.
+    fn propagate(&self, x: &Tensor, graph: &Graph) -> Tensor {
+        let code = self.node_encoder.forward(x);
+        let edge_first = self.edge_encoder.part(0, &graph.features)
+            + self.edge_encoder.part(1, &code).index_select(0, &graph.receivers)
+            + self.edge_encoder.part(2, &code).index_select(0, &graph.senders);
+        let edge_code = self.edge_encoder.finish(edge_first);
+        let edge_part = self.effect.part(0, &edge_code);
+        let mut h = code.shallow_clone();
+        for _ in 0..self.cfg.propagation_steps {
+            let first = &edge_part + self.effect.part(1, &h).index_select(0, &graph.receivers) + self.effect.part(2, &h).index_select(0, &graph.senders);
+            let effects = self.effect.finish(first);
+            h = &code + aggregate(&effects, graph);
+        }
+        h
+    }
+
+    /// New object particles from the propagated states. `objects` `[B, O*P, 3]`, `h` `[B*N, H]`.
+    fn move_objects(&self, objects: &Tensor, h: &Tensor, layout: &SceneLayout) -> Tensor {
+        let b = objects.size()[0];
+        let (o, p) = (layout.objects, layout.points);
+        let hd = self.cfg.hidden_dim;
+        let h = h.view([b, layout.nodes(), hd]).narrow(1, 0, o * p);
+        let pooled = h.view([b, o, p, hd]).mean_dim([2i64].as_slice(), false, Kind::Float);
+        let raw = self.rigid_head.forward(&pooled);
+        let (r, t) = bounded_transform(&raw, self.cfg.rotation_bound_deg, self.cfg.translation_bound_m);
+        let pts = objects.view([b, o, p, 3]);
+        let centroid = pts.mean_dim([2i64].as_slice(), true, Kind::Float);
+        let offsets = &pts - &centroid;
+        // Row vectors: q' = q R^T.
+        let rotated = offsets.matmul(&r.transpose(-1, -2));
+        let mut moved = centroid + t.unsqueeze(2) + rotated;
+        if let Some(head) = &self.residual_head {
+            let res = head.forward(&h).tanh() * self.cfg.residual_bound_m;
+            moved = moved + res.view([b, o, p, 3]);
+        }
+        moved.view([b, o * p, 3])
+    }
+}
+
+/// Rotation matrices `[.., 3, 3]` and translations `[.., 3]` from raw head outputs `[.., 6]`:
+/// Euler angles `tanh(raw[0..3]) x bound` (R = Rz(c) Ry(b) Rx(a)) and `tanh(raw[3..6]) x bound`.
+pub fn bounded_transform(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
+    let angles = raw.narrow(-1, 0, 3).tanh() * rotation_bound_deg.to_radians();
+    let t = raw.narrow(-1, 3, 3).tanh() * translation_bound_m;
+    (euler_to_matrix(&angles), t)
+}
+
+/// `R = Rz(angles[2]) Ry(angles[1]) Rx(angles[0])`, `[.., 3] -> [.., 3, 3]`.
+pub fn euler_to_matrix(angles: &Tensor) -> Tensor {
+    let (a, b, c) = (angles.select(-1, 0), angles.select(-1, 1), angles.select(-1, 2));
+    let (ca, sa, cb, sb, cc, sc) = (a.cos(), a.sin(), b.cos(), b.sin(), c.cos(), c.sin());
+    let rows = [
+        [&cc * &cb, &cc * &sb * &sa - &sc * &ca, &cc * &sb * &ca + &sc * &sa],
+        [&sc * &cb, &sc * &sb * &sa + &cc * &ca, &sc * &sb * &ca - &cc * &sa],
+        [-&sb, &cb * &sa, &cb * &ca],
+    ];
+    let rows: Vec<Tensor> = rows.iter().map(|r| Tensor::stack(r, -1)).collect();
+    Tensor::stack(&rows, -2)
+}
+
+/// Node features of a scene batch: `[B*N, F]`.
+/// `objects` `[B, O*P, 3]`, `tools_prev`/`tools_now` `[B, T*P, 3]`, `physics` `[B, O, D]`,
+/// `codes` optional `([B, T*P, C], [B, T*P, C])` at t-1 and t.
+fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+    let b = objects.size()[0];
+    let (o, t, p) = (layout.objects, layout.tools, layout.points);
+    let d = physics.size()[2];
+    let opts = (objects.kind(), objects.device());
+    let centred = |x: &Tensor, groups: i64| {
+        let g = x.view([b, groups, p, 3]);
+        (&g - g.mean_dim([2i64].as_slice(), true, Kind::Float)).view([b, groups * p, 3])
+    };
+    let action = Tensor::cat(&[Tensor::zeros([b, o * p, 3], opts), tools_now - tools_prev], 1);
+    let offset = Tensor::cat(&[centred(objects, o), centred(tools_prev, t)], 1);
+    let phys = Tensor::cat(&[physics.unsqueeze(2).expand([b, o, p, d], false).reshape([b, o * p, d]), Tensor::zeros([b, t * p, d], opts)], 1);
+    let mut parts = vec![action];
+    if let Some((prev, now)) = codes {
+        let c = prev.size()[2];
+        parts.push(Tensor::cat(&[Tensor::zeros([b, o * p, 2 * c], opts), Tensor::cat(&[prev, now], 2)], 1));
+    }
+    parts.push(offset);
+    parts.push(phys);
+    let x = Tensor::cat(&parts, 2);
+    let f = x.size()[2];
+    x.view([b * layout.nodes(), f])
+}
+
+/// What the estimator carries from step to step, for a batch of `B` scenes.
+#[derive(Debug)]
+pub struct EstimatorState {
+    /// `[B, O*P, 3]` estimated object particles.
+    pub objects: Tensor,
+    /// `[B, O, D]` physics vectors.
+    pub physics: Tensor,
+    /// LSTM state per object: `h`, `c` of `[layers, B*O, hidden]`.
+    pub lstm: nn::LSTMState,
+}
+
+impl EstimatorState {
+    pub fn shallow_clone(&self) -> EstimatorState {
+        EstimatorState { objects: self.objects.shallow_clone(), physics: self.physics.shallow_clone(), lstm: nn::LSTMState((self.lstm.h(), self.lstm.c())) }
+    }
+}
+
+/// One step of touch: tool particles at t-1 and t `[B, T*P, 3]` and their tactile codes
+/// `[B, T*P, 5]`.
+#[derive(Debug)]
+pub struct TouchStep<'a> {
+    pub tools_prev: &'a Tensor,
+    pub tools_now: &'a Tensor,
+    pub codes_prev: &'a Tensor,
+    pub codes_now: &'a Tensor,
+}
+
+/// The state estimator g.
+#[derive(Debug)]
+pub struct Estimator {
+    net: GraphNet,
+    lstm: nn::LSTM,
+    physics_head: Mlp,
+    layout: SceneLayout,
+    cfg: DynamicsConfig,
+}
+
+impl Estimator {
+    pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Estimator, ModelError> {
+        let node_input = 3 + 2 * cfg.tactile_dim + 3 + cfg.physics_dim;
+        let net = GraphNet::new(&(p / "net"), cfg, node_input)?;
+        let lstm_cfg = nn::RNNConfig { num_layers: cfg.lstm_layers, batch_first: true, ..Default::default() };
+        let lstm = nn::lstm(p / "physics_lstm", node_input + cfg.hidden_dim, cfg.lstm_hidden, lstm_cfg);
+        let physics_head = Mlp::new(
+            &(p / "physics_head"),
+            &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation },
+        )?;
+        Ok(Estimator { net, lstm, physics_head, layout, cfg: cfg.clone() })
+    }
+
+    pub fn layout(&self) -> SceneLayout {
+        self.layout
+    }
+
+    /// The state at the start of an episode: the observed particles, `physics0` (see
+    /// [`sample_physics0`]) and a zero LSTM state.
+    pub fn initial_state(&self, objects: &Tensor, physics0: &Tensor) -> EstimatorState {
+        let b = objects.size()[0];
+        EstimatorState { objects: objects.shallow_clone(), physics: physics0.shallow_clone(), lstm: self.lstm.zero_state(b * self.layout.objects) }
+    }
+
+    /// One step: from the estimate at t-1 and the touch between t-1 and t, the estimate at t.
+    pub fn step(&self, state: &EstimatorState, touch: &TouchStep) -> EstimatorState {
+        let l = &self.layout;
+        let b = state.objects.size()[0];
+        let x = node_features(l, &state.objects, touch.tools_prev, touch.tools_now, &state.physics, Some((touch.codes_prev, touch.codes_now)));
+        let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
+        let h = self.net.propagate(&x, &graph);
+        let objects = self.net.move_objects(&state.objects, &h, l);
+        // Per object: mean input features and mean node states of its points.
+        let (o, p) = (l.objects, l.points);
+        let pool = |t: &Tensor| {
+            let f = t.size()[1];
+            t.view([b, l.nodes(), f]).narrow(1, 0, o * p).view([b, o, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float).view([b * o, f])
+        };
+        let lstm_in = Tensor::cat(&[pool(&x), pool(&h)], 1);
+        let lstm = self.lstm.step(&lstm_in, &state.lstm);
+        let top = lstm.h().get(self.cfg.lstm_layers - 1);
+        let physics = &state.physics + self.physics_head.forward(&top).view([b, o, self.cfg.physics_dim]);
+        EstimatorState { objects, physics, lstm }
+    }
+}
+
+/// `xi_0 ~ N(0, std^2)` of `[B, O, D]`, from a seeded generator owned by the call (not libtorch's
+/// global one), so a seed gives the same vectors in any thread.
+pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Device) -> Tensor {
+    let mut s = seed ^ 0x9e37_79b9_7f4a_7c15;
+    let mut uniform = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let values: Vec<f32> = (0..b * o * d)
+        .map(|_| {
+            let (u1, u2) = (uniform(), uniform());
+            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos() * std) as f32
+        })
+        .collect();
+    Tensor::from_slice(&values).view([b, o, d]).to_device(device)
+}
+
+/// The dynamics predictor f: the same network without tactile input, conditioned on frozen
+/// physics vectors.
+#[derive(Debug)]
+pub struct Predictor {
+    net: GraphNet,
+    layout: SceneLayout,
+    cfg: DynamicsConfig,
+}
+
+impl Predictor {
+    pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Predictor, ModelError> {
+        let node_input = 3 + 3 + cfg.physics_dim;
+        Ok(Predictor { net: GraphNet::new(&(p / "net"), cfg, node_input)?, layout, cfg: cfg.clone() })
+    }
+
+    pub fn layout(&self) -> SceneLayout {
+        self.layout
+    }
+
+    /// Object particles at t+1 `[B, O*P, 3]` from those at t, the physics `[B, O, D]` and the tool
+    /// particles at t and t+1 `[B, T*P, 3]`.
+    pub fn step(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> Tensor {
+        let x = node_features(&self.layout, objects, tools_prev, tools_now, physics, None);
+        let graph = radius_graph(&Tensor::cat(&[objects, tools_prev], 1), self.cfg.radius_m);
+        let h = self.net.propagate(&x, &graph);
+        self.net.move_objects(objects, &h, &self.layout)
+    }
+
+    /// Predicted object particles `[B, H, O*P, 3]` for `B` tool paths `[B, H+1, T*P, 3]` (tool
+    /// particles at the start and after each of H steps) from one state: `objects` and
+    /// `physics` of batch 1 (shared by all paths) or B. Without gradients when called under
+    /// `tch::no_grad`.
+    pub fn rollout(&self, objects: &Tensor, physics: &Tensor, tool_paths: &Tensor) -> Tensor {
+        let size = tool_paths.size();
+        let (b, h) = (size[0], size[1] - 1);
+        let mut current = objects.expand([b, self.layout.object_nodes(), 3], false).contiguous();
+        let physics = physics.expand([b, self.layout.objects, self.cfg.physics_dim], false).contiguous();
+        let mut out = Vec::with_capacity(h as usize);
+        for s in 0..h {
+            current = self.step(&current, &physics, &tool_paths.select(1, s), &tool_paths.select(1, s + 1));
+            out.push(current.shallow_clone());
+        }
+        Tensor::stack(&out, 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn layout() -> SceneLayout {
+        SceneLayout { objects: 1, tools: 2, points: 20 }
+    }
+
+    /// A box's 20 points and two bubbles' 20 points each, near each other; batch `b`.
+    fn scene(b: i64) -> (Tensor, Tensor, Tensor) {
+        let grid = |x0: f32, y0: f32| -> Vec<f32> { (0..20).flat_map(|i| [x0 + 0.01 * (i % 5) as f32, y0 + 0.01 * (i / 5) as f32, 0.02 + 0.001 * i as f32]).collect() };
+        let objects = Tensor::from_slice(&grid(0.4, 0.0)).view([1, 20, 3]).repeat([b, 1, 1]);
+        let tools: Vec<f32> = [grid(0.3, 0.05), grid(0.3, -0.05)].concat();
+        let tools_prev = Tensor::from_slice(&tools).view([1, 40, 3]).repeat([b, 1, 1]);
+        let tools_now = &tools_prev + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
+        (objects, tools_prev, tools_now)
+    }
+
+    #[test]
+    fn an_estimator_step_with_all_zero_weights_changes_nothing() {
+        // With every weight and bias zero: each MLP outputs 0, so the rigid head's Euler angles
+        // and translation are tanh(0) x bound = 0 and R = I: every particle stays where it was.
+        // The physics head adds 0, so xi is unchanged. The LSTM's gates are sigmoid(0) = 1/2
+        // and its candidate tanh(0) = 0, so c' = c/2 + 0 = 0 from a zero state, h' = tanh(0)/2 = 0.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let est = Estimator::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
+        tch::no_grad(|| {
+            for (_, mut v) in vs.variables() {
+                let _ = v.zero_();
+            }
+        });
+        let (objects, tools_prev, tools_now) = scene(2);
+        let physics0 = sample_physics0(2, 1, 16, 0.1, 3, Device::Cpu);
+        let s0 = est.initial_state(&objects, &physics0);
+        let codes = Tensor::ones([2, 40, 5], (Kind::Float, Device::Cpu));
+        let s1 = est.step(&s0, &TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes });
+        assert!(s1.objects.allclose(&objects, 0.0, 1e-7, false));
+        assert!(s1.physics.allclose(&physics0, 0.0, 0.0, false));
+        assert_eq!(s1.lstm.h().abs().max().double_value(&[]), 0.0);
+        assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn the_split_first_layer_equals_a_layer_on_the_concatenated_input() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let m = SplitMlp::new(&vs.root(), &[4, 6], 8, 3, 3, Activation::Relu);
+        let (a, b) = (Tensor::randn([5, 4], (Kind::Float, Device::Cpu)), Tensor::randn([5, 6], (Kind::Float, Device::Cpu)));
+        let split = m.finish(m.part(0, &a) + m.part(1, &b));
+        // The same weights as one [8, 10] matrix on concat(a, b).
+        let w = Tensor::cat(&[&m.first[0].ws, &m.first[1].ws], 1);
+        let joined = Tensor::cat(&[&a, &b], 1).matmul(&w.tr()) + m.first[0].bs.as_ref().unwrap();
+        assert!(split.allclose(&m.finish(joined), 1e-5, 1e-6, false));
+    }
+
+    #[test]
+    fn rollout_matches_repeated_steps_and_shares_one_state() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let pred = Predictor::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
+        let (objects, tools_prev, _) = scene(1);
+        let physics = sample_physics0(1, 1, 16, 0.1, 5, Device::Cpu);
+        // Three paths of 4 steps pushing at different speeds along x.
+        let paths: Vec<Tensor> = (0..3)
+            .map(|k| Tensor::stack(&(0..5).map(|s| &tools_prev + Tensor::from_slice(&[0.002 * (k + 1) as f32 * s as f32, 0.0, 0.0]).view([1, 1, 3])).collect::<Vec<_>>(), 1))
+            .collect();
+        let paths = Tensor::cat(&paths, 0);
+        let out = tch::no_grad(|| pred.rollout(&objects, &physics, &paths));
+        assert_eq!(out.size(), [3, 4, 20, 3]);
+        for k in 0..3 {
+            let mut cur = objects.shallow_clone();
+            for s in 0..4 {
+                cur = tch::no_grad(|| pred.step(&cur, &physics, &paths.get(k).get(s).unsqueeze(0), &paths.get(k).get(s + 1).unsqueeze(0)));
+                assert!(cur.allclose(&out.get(k).get(s).unsqueeze(0), 1e-5, 1e-6, false), "path {k} step {s}");
+            }
+        }
+    }
+
+    /// Euler angles back from R = Rz(c) Ry(b) Rx(a) (|b| < 90 deg).
+    fn euler_of(r: &[f32]) -> [f64; 3] {
+        let (r00, r10, r20, r21, r22) = (r[0] as f64, r[3] as f64, r[6] as f64, r[7] as f64, r[8] as f64);
+        [r21.atan2(r22), (-r20).asin(), r10.atan2(r00)]
+    }
+
+    proptest! {
+        #[test]
+        fn rotations_stay_within_the_bound_for_any_output(raw in proptest::collection::vec(-1e6f32..1e6, 6)) {
+            let (r, t) = bounded_transform(&Tensor::from_slice(&raw), 30.0, 0.05);
+            let r: Vec<f32> = Vec::try_from(r.reshape([-1])).unwrap();
+            let t: Vec<f32> = Vec::try_from(t).unwrap();
+            // Orthonormal with determinant 1, each Euler angle within 30 degrees (a hair of float
+            // slack), each translation component within 5 cm.
+            let m = |i: usize, j: usize| r[i * 3 + j] as f64;
+            for i in 0..3 {
+                for j in 0..3 {
+                    let dot: f64 = (0..3).map(|k| m(k, i) * m(k, j)).sum();
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    prop_assert!((dot - want).abs() < 1e-5, "column dot {} vs {}", dot, want);
+                }
+            }
+            let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0)) + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
+            prop_assert!((det - 1.0).abs() < 1e-5);
+            for a in euler_of(&r) {
+                prop_assert!(a.abs() <= 30f64.to_radians() + 1e-5, "angle {} deg", a.to_degrees());
+            }
+            for x in t {
+                prop_assert!(x.abs() <= 0.05 + 1e-7);
+            }
+        }
+    }
+}
