@@ -4,14 +4,18 @@
 //! perceptron of the tactile autoencoder (2 layers, hidden 32) and of the graph network's node,
 //! edge and effect encoders (3 layers, width 150), and [`device`], which turns a config string
 //! into a tch device with a clear error when CUDA is asked for but absent; and
-//! [`tactile_ae`], the tactile autoencoder with its training loop and checkpoints. The particle
-//! graph, estimator and predictor build on them in later work.
+//! [`tactile_ae`], the tactile autoencoder with its training loop and checkpoints; [`graph`], the
+//! batched radius graph over object and tool particles; [`dynamics`], the state estimator (with
+//! its LSTM physics vectors) and the dynamics predictor; [`data`] and [`training`], sequences
+//! cut from episodes and the joint training loop.
 
+pub mod data;
 pub mod device;
 pub mod dynamics;
 pub mod graph;
 pub mod mlp;
 pub mod tactile_ae;
+pub mod training;
 
 /// Errors of the model crate.
 #[derive(Debug, thiserror::Error)]

@@ -73,6 +73,21 @@ impl Mlp {
     }
 }
 
+impl Mlp {
+    /// Sets the last layer's weights and bias to zero, so the MLP starts by outputting 0 (heads
+    /// whose output is a bounded correction start at "no change" instead of a saturated tanh).
+    pub fn zero_last_layer(&mut self) {
+        if let Some(l) = self.layers.last_mut() {
+            tch::no_grad(|| {
+                let _ = l.ws.zero_();
+                if let Some(b) = l.bs.as_mut() {
+                    let _ = b.zero_();
+                }
+            });
+        }
+    }
+}
+
 impl Module for Mlp {
     fn forward(&self, x: &Tensor) -> Tensor {
         let last = self.layers.len() - 1;

@@ -1,0 +1,75 @@
+//! Benchmark of the learned dynamics (a bench binary; `cargo bench -p robopack_model --bench dynamics`).
+//!
+//! One estimator step (batch 1) and one predictor rollout of 400 action sequences x 20 steps, on
+//! this machine's CPU with 2 libtorch threads, with the paper's network (width 150, 3 layers, 3
+//! propagation steps, radius 0.15 m), for two scenes:
+//! - "ours": box pushing as this project simulates it: 1 box x 20 points + 2 bubbles x 20 = 60 nodes;
+//! - "authors' scale": 2 objects + 2 tools x 20 = 80 nodes with about 3750 edges, the size of the
+//!   authors' box-pushing scene the issue quotes (329 s rollout, 31.7 ms estimator step).
+//! Weights are random (seeded): speed does not depend on their values.
+
+use std::time::Instant;
+
+use robopack_model::dynamics::{sample_physics0, DynamicsConfig, Estimator, Predictor, SceneLayout, TouchStep};
+use robopack_model::graph::radius_graph;
+use tch::{nn, Device, Kind, Tensor};
+
+/// Points of `groups` clusters, each 20 points on a `size_m` square at the given centres.
+fn cluster(centres: &[(f32, f32)], size_m: f32) -> Vec<f32> {
+    centres
+        .iter()
+        .flat_map(|&(cx, cy)| (0..20).flat_map(move |i| [cx + size_m * ((i % 5) as f32 / 4.0 - 0.5), cy + size_m * ((i / 5) as f32 / 3.0 - 0.5), 0.03 + 0.002 * (i % 3) as f32]))
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    tch::set_num_threads(2);
+    tch::manual_seed(0);
+    let quick = std::env::args().any(|a| a == "--quick");
+    let scenes = [
+        ("ours (box pushing: 1 box + 2 bubbles)", SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
+        ("authors' scale (2 objects + 2 tools)", SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.47, 0.03)], 0.12),
+    ];
+    for (name, layout, centres, size) in scenes {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let cfg = DynamicsConfig::default();
+        let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
+        let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
+        let objects = Tensor::from_slice(&cluster(&centres, size)).view([1, layout.object_nodes(), 3]);
+        let tools = Tensor::from_slice(&cluster(&[(0.40, 0.02), (0.40, -0.02)], 0.04)).view([1, layout.tool_nodes(), 3]);
+        let edges = radius_graph(&Tensor::cat(&[&objects, &tools], 1), cfg.radius_m).num_edges();
+        println!("{name}: {} nodes, {edges} edges per scene", layout.nodes());
+
+        let physics0 = sample_physics0(1, layout.objects, cfg.physics_dim, 0.1, 0, Device::Cpu);
+        let state = est.initial_state(&objects, &physics0);
+        let codes = Tensor::zeros([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu));
+        let tools_now = &tools + 0.004;
+        let mut step_ms = Vec::new();
+        for _ in 0..30 {
+            let t = Instant::now();
+            let s = tch::no_grad(|| est.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+            let _ = s.objects.double_value(&[0, 0, 0]);
+            step_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        println!("  estimator step, batch 1: median {:.2} ms over {} runs", median(step_ms.clone()), step_ms.len());
+
+        let (b, h) = if quick { (40, 20) } else { (400, 20) };
+        // B paths of H steps: the tools move 4 mm per step in a direction per path.
+        let dirs = Tensor::rand([b, 1, 1, 3], (Kind::Float, Device::Cpu)) - 0.5;
+        let steps = Tensor::arange(h + 1, (Kind::Float, Device::Cpu)).view([1, h + 1, 1, 1]) * 0.004;
+        let paths = tools.unsqueeze(1) + dirs * steps;
+        let mut roll_s = Vec::new();
+        for _ in 0..if quick { 1 } else { 3 } {
+            let t = Instant::now();
+            let out = tch::no_grad(|| pred.rollout(&objects, &physics0, &paths));
+            let _ = out.sum(Kind::Float).double_value(&[]);
+            roll_s.push(t.elapsed().as_secs_f64());
+        }
+        println!("  predictor rollout {b} x {h}: median {:.2} s over {} runs", median(roll_s.clone()), roll_s.len());
+    }
+}

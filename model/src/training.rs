@@ -1,0 +1,252 @@
+//! Joint training of the estimator and the predictor (paper section 3.D, appendix A.2; DESIGN.md
+//! section 3): sequences of 25 steps; a history length k ~ U(0, 24); the estimator runs the first
+//! k steps from the observed particles of step 0 (touch, no vision), the predictor the rest with
+//! the physics vectors the estimator reached; everything autoregressive; the loss is the MSE of the
+//! object particle positions over all predicted steps. Adam 5e-4, batch 4, and the authors'
+//! reduce-on-plateau schedule (factor 0.8, patience 3) on the validation loss after each epoch.
+//!
+//! Simplifications, stated: k is drawn once per batch (one k for its 4 sequences), and a resumed
+//! run starts Adam's moments afresh (tch does not save optimizer state).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+use crate::data::{windows, EpisodeData, SequenceBatch, Window};
+use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, Predictor, SceneLayout, TouchStep};
+use crate::ModelError;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub sequence_len: usize,
+    /// Windows start this many steps apart.
+    pub stride: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub plateau_factor: f64,
+    pub plateau_patience: usize,
+    /// The "RoboPack (no tactile)" ablation: tactile codes are zeroed.
+    pub no_tactile: bool,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0 }
+    }
+}
+
+/// The estimator and predictor in one VarStore (keys `estimator.*`, `predictor.*`).
+pub struct Dynamics {
+    pub vs: nn::VarStore,
+    pub estimator: Estimator,
+    pub predictor: Predictor,
+    pub config: DynamicsConfig,
+    pub layout: SceneLayout,
+}
+
+impl Dynamics {
+    pub fn new(config: &DynamicsConfig, layout: SceneLayout, device: Device) -> Result<Dynamics, ModelError> {
+        let vs = nn::VarStore::new(device);
+        let estimator = Estimator::new(&(vs.root() / "estimator"), config, layout)?;
+        let predictor = Predictor::new(&(vs.root() / "predictor"), config, layout)?;
+        Ok(Dynamics { vs, estimator, predictor, config: config.clone(), layout })
+    }
+}
+
+/// What is stored next to the weights (`<stem>.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsCheckpointMeta {
+    pub task: String,
+    pub dynamics: DynamicsConfig,
+    pub layout: SceneLayout,
+    pub train: TrainConfig,
+    /// The tactile autoencoder whose codes the model was trained on.
+    pub tactile_checkpoint: String,
+    pub epochs: usize,
+    pub learning_rate: f64,
+    /// Per epoch: (training loss, validation loss), both MSE in mm^2.
+    pub history: Vec<(f64, f64)>,
+    pub best_validation: f64,
+    pub train_episodes: Vec<String>,
+    pub validation_episodes: Vec<String>,
+    pub seconds: f64,
+}
+
+fn paths(stem: &Path) -> (PathBuf, PathBuf) {
+    (stem.with_extension("safetensors"), stem.with_extension("json"))
+}
+
+pub fn save(model: &Dynamics, meta: &DynamicsCheckpointMeta, stem: &Path) -> Result<(), ModelError> {
+    let (w, m) = paths(stem);
+    if let Some(dir) = stem.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| ModelError::Config(format!("{}: {e}", dir.display())))?;
+    }
+    model.vs.save(&w)?;
+    let json = serde_json::to_string_pretty(meta).map_err(|e| ModelError::Config(e.to_string()))?;
+    std::fs::write(&m, json).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))
+}
+
+pub fn load(stem: &Path, device: Device) -> Result<(Dynamics, DynamicsCheckpointMeta), ModelError> {
+    let (w, m) = paths(stem);
+    let text = std::fs::read_to_string(&m).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))?;
+    let meta: DynamicsCheckpointMeta = serde_json::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))?;
+    let mut model = Dynamics::new(&meta.dynamics, meta.layout, device)?;
+    model.vs.load(&w).map_err(|e| ModelError::Config(format!("{} does not fit the config in {}: {e}", w.display(), m.display())))?;
+    Ok((model, meta))
+}
+
+/// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch, with history `k`.
+pub fn predict_sequence(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor) -> (Tensor, Tensor) {
+    let l = batch.objects.size()[1] as usize;
+    let codes = if no_tactile { batch.codes.zeros_like() } else { batch.codes.shallow_clone() };
+    let mut state = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
+    let mut out = Vec::with_capacity(l - 1);
+    for s in 1..=k.min(l - 1) {
+        let (tp, tn) = (batch.tools.select(1, s as i64 - 1), batch.tools.select(1, s as i64));
+        let (cp, cn) = (codes.select(1, s as i64 - 1), codes.select(1, s as i64));
+        state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
+        out.push(state.objects.shallow_clone());
+    }
+    let mut current = state.objects.shallow_clone();
+    for s in k + 1..l {
+        current = model.predictor.step(&current, &state.physics, &batch.tools.select(1, s as i64 - 1), &batch.tools.select(1, s as i64));
+        out.push(current.shallow_clone());
+    }
+    (Tensor::stack(&out, 1), state.physics)
+}
+
+/// MSE of the object particles over steps 1..L, in m^2.
+pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor) -> Tensor {
+    let (pred, _) = predict_sequence(model, batch, k, no_tactile, physics0);
+    let l = batch.objects.size()[1];
+    pred.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean)
+}
+
+/// A small seeded generator for shuffles and k draws (not libtorch's global one).
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed ^ 0x2545_f491_4f6c_dd1d | 1)
+    }
+
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+
+    pub fn shuffle<T>(&mut self, v: &mut [T]) {
+        for i in (1..v.len()).rev() {
+            v.swap(i, self.below(i + 1));
+        }
+    }
+}
+
+/// Reduce-on-plateau: the rate is multiplied by `factor` after `patience` epochs without a new best.
+pub struct Plateau {
+    pub factor: f64,
+    pub patience: usize,
+    best: f64,
+    bad: usize,
+}
+
+impl Plateau {
+    pub fn new(factor: f64, patience: usize, best: f64) -> Plateau {
+        Plateau { factor, patience, best, bad: 0 }
+    }
+
+    /// Returns the new learning rate.
+    pub fn observe(&mut self, loss: f64, lr: f64) -> f64 {
+        if loss < self.best * (1.0 - 1e-4) {
+            self.best = loss;
+            self.bad = 0;
+            lr
+        } else {
+            self.bad += 1;
+            if self.bad > self.patience {
+                self.bad = 0;
+                lr * self.factor
+            } else {
+                lr
+            }
+        }
+    }
+}
+
+/// Validation loss (MSE, mm^2) with a fixed history length per window (`k = i mod L`), so
+/// epochs are comparable.
+pub fn validation_loss(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], cfg: &TrainConfig) -> f64 {
+    if windows.is_empty() {
+        return f64::NAN;
+    }
+    let device = model.vs.device();
+    let mut total = 0.0;
+    tch::no_grad(|| {
+        for (i, w) in windows.iter().enumerate() {
+            let batch = SequenceBatch::new(episodes, std::slice::from_ref(w), cfg.sequence_len, device);
+            let physics0 = sample_physics0(1, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, 1_000_003 + i as u64, device);
+            total += sequence_loss(model, &batch, i % cfg.sequence_len, cfg.no_tactile, &physics0).double_value(&[]);
+        }
+    });
+    total / windows.len() as f64 * 1e6
+}
+
+/// Progress of one epoch: (batch index, batches, running mean loss in mm^2).
+pub type Progress<'a> = dyn FnMut(usize, usize, f64) + 'a;
+
+/// One pass over the training windows in seeded order; returns the mean training loss (mm^2).
+pub fn train_epoch(
+    model: &Dynamics,
+    opt: &mut nn::Optimizer,
+    episodes: &[EpisodeData],
+    train_windows: &[Window],
+    cfg: &TrainConfig,
+    rng: &mut Rng,
+    progress: &mut Progress,
+) -> f64 {
+    let device = model.vs.device();
+    let mut order = train_windows.to_vec();
+    rng.shuffle(&mut order);
+    let batches: Vec<&[Window]> = order.chunks(cfg.batch_size.max(1)).collect();
+    let mut total = 0.0;
+    for (i, chunk) in batches.iter().enumerate() {
+        let batch = SequenceBatch::new(episodes, chunk, cfg.sequence_len, device);
+        let k = rng.below(cfg.sequence_len);
+        let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next(), device);
+        let loss = sequence_loss(model, &batch, k, cfg.no_tactile, &physics0);
+        opt.backward_step(&loss);
+        total += loss.double_value(&[]) * 1e6;
+        progress(i + 1, batches.len(), total / (i + 1) as f64);
+    }
+    total / batches.len().max(1) as f64
+}
+
+/// Splits episodes into training and validation windows.
+pub fn split_windows(episodes: &[EpisodeData], validation: &[usize], cfg: &TrainConfig) -> (Vec<Window>, Vec<Window>) {
+    let all = windows(episodes, cfg.sequence_len, cfg.stride);
+    // Validation windows do not overlap each other: stride = sequence length.
+    let val: Vec<Window> = windows(episodes, cfg.sequence_len, cfg.sequence_len).into_iter().filter(|w| validation.contains(&w.episode)).collect();
+    let train = all.into_iter().filter(|w| !validation.contains(&w.episode)).collect();
+    (train, val)
+}
+
+/// Adam at `lr` over every variable of the model.
+pub fn optimizer(model: &Dynamics, lr: f64) -> Result<nn::Optimizer, ModelError> {
+    Ok(nn::Adam::default().build(&model.vs, lr)?)
+}
+
+/// Overall mean of a tensor as f64 (helper for reports).
+pub fn mean(t: &Tensor) -> f64 {
+    t.mean(Kind::Double).double_value(&[])
+}
