@@ -1,7 +1,7 @@
 # The main job's process graph (`launch_scripts/demo.sh`): the simulated world with every sensor
 # the real drivers publish, a command moving the end effector (a stand-in until mppi_planner and
 # franka_bridge exist), and a recorder that captures everything for 8 s into a rosbag2 bag, then
-# stops the launch. Nodes are added here as they land (tactile_encoder so far; point_tracker, ... next).
+# stops the launch. Nodes are added here as they land (tactile_encoder and point_tracker so far; state_estimator, ... next).
 # ROBOPACK_DEMO_OUT sets where the bag goes (default out/sim_demo_bag; it must not exist).
 processes:
   - name: sim_world
@@ -10,6 +10,9 @@ processes:
   - name: tactile_encoder
     exec: tactile_encoder
     args: [--ros-args, --params-file, nodes/tactile_encoder/config/tactile_encoder.yaml]
+  - name: point_tracker
+    exec: point_tracker
+    args: [--ros-args, --params-file, nodes/point_tracker/config/point_tracker.yaml]
   - name: commander
     exec: robopack
     args: [pub, /cartesian_impedance_example_controller/equilibrium_pose, geometry_msgs/msg/PoseStamped,

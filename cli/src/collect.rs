@@ -45,6 +45,10 @@ pub struct CollectArgs {
     pub pushes: usize,
     pub boxes: Vec<BoxConfig>,
     pub camera_rate_hz: f64,
+    /// Rate of the ground-truth topics (/sim/particles, /sim/object_poses); the camera rate when
+    /// `None`. Dynamics training data wants them at the step rate (10 Hz = 5 mm steps at the
+    /// arm's 5 cm/s) without paying for camera images that often.
+    pub ground_truth_rate_hz: Option<f64>,
 }
 
 /// One push aimed at a face of the box: a face chosen at random, a push direction within 25
@@ -75,6 +79,10 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
     if !(args.camera_rate_hz > 0.0 && args.camera_rate_hz <= 240.0) {
         return Err(CliError::Usage(format!("--camera-rate-hz must be in (0, 240], got {}", args.camera_rate_hz)));
     }
+    let gt_rate = args.ground_truth_rate_hz.unwrap_or(args.camera_rate_hz);
+    if !(gt_rate > 0.0 && gt_rate <= 240.0) {
+        return Err(CliError::Usage(format!("--ground-truth-rate-hz must be in (0, 240], got {gt_rate}")));
+    }
     std::fs::create_dir_all(&args.output).map_err(|e| CliError::Usage(format!("{}: {e}", args.output.display())))?;
     let mut written = Vec::new();
     for i in 0..args.episodes {
@@ -85,7 +93,7 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
         let seed = args.seed + i as u64;
         let dir = args.output.join(format!("{}_{}_seed{seed}", scenario.task(), scenario.name()));
         progress(i, args.episodes, &dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default());
-        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz)?;
+        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz, gt_rate)?;
         written.push(dir);
     }
     progress(args.episodes, args.episodes, "done");
@@ -102,9 +110,10 @@ fn random_packing_push(rng: &mut Rng, ep: &Episode) -> PackingPush {
 }
 
 /// One episode: settle, `pushes` random pushes, settle.
-pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64) -> Result<(), CliError> {
+pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64, ground_truth_rate_hz: f64) -> Result<(), CliError> {
     let mut cfg = EpisodeConfig::new(scenario, seed);
     cfg.camera_every = (240.0 / camera_rate_hz).round().max(1.0) as u64;
+    cfg.ground_truth_every = (240.0 / ground_truth_rate_hz).round().max(1.0) as u64;
     let mut ep = Episode::new(cfg);
     let mut writer = BagWriter::create(dir, WriterOptions::default()).map_err(|e| CliError::Usage(e.to_string()))?;
     let mut rng = Rng::new(seed ^ 0x5eed);

@@ -5,7 +5,8 @@
 //! - `robopack pub TOPIC TYPE 'YAML' [--rate HZ] [--times N]`;
 //! - `robopack interfaces list | show TYPE`: the message types it knows;
 //! - `robopack launch FILE`: start a launch description's processes and stop them together;
-//! - `robopack bag info | record | play`: rosbag2-compatible bags.
+//! - `robopack bag info | record | play`: rosbag2-compatible bags;
+//! - `robopack track BAG -o OUT`: the point_tracker's core over a bag, particles added.
 //!
 //! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
 
@@ -16,6 +17,7 @@ mod plot;
 mod sim_tools;
 mod train_tactile;
 mod topic;
+mod track;
 mod yaml_view;
 
 use std::process::ExitCode;
@@ -95,6 +97,9 @@ enum Command {
         /// Camera frame rate (the real cameras run at up to 30 Hz; 10 by default).
         #[arg(long, default_value_t = 10.0)]
         camera_rate_hz: f64,
+        /// Rate of the ground-truth particles and poses (/sim/...), Hz; the camera rate by default.
+        #[arg(long)]
+        ground_truth_rate_hz: Option<f64>,
     },
     /// Train the tactile autoencoder on recorded bubble frames.
     TrainTactile {
@@ -117,6 +122,25 @@ enum Command {
         /// cpu, cuda, cuda:N or auto.
         #[arg(long, default_value = "cpu")]
         device: String,
+    },
+    /// Run the point_tracker's core over a recorded bag: a copy of it with /robopack/particles.
+    Track {
+        bag: std::path::PathBuf,
+        /// Output bag directory (must not exist).
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        /// box_pushing or dense_packing.
+        #[arg(long, default_value = "box_pushing")]
+        task: String,
+        /// Write a PNG of the tracked points over a camera's colour image.
+        #[arg(long)]
+        overlay: Option<std::path::PathBuf>,
+        /// Camera of the overlay.
+        #[arg(long, default_value_t = 0)]
+        camera: usize,
+        /// Tracked frame set of the overlay, from 0 (default: the last).
+        #[arg(long)]
+        frame: Option<usize>,
     },
     /// Simulated-world tools.
     Sim {
@@ -368,12 +392,12 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         // These two stop cleanly on a signal themselves (main does not cancel them).
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, node_runtime::shutdown_signal()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
-        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz } => {
+        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz } => {
             let boxes = boxes
                 .iter()
                 .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
                 .collect::<Result<Vec<_>, _>>()?;
-            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz };
+            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz };
             for dir in collect::collect(&args)? {
                 println!("{}", dir.display());
             }
@@ -391,6 +415,19 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 "trained on {} signals, held out {}; reconstruction MSE (normalised units): train {:.3e}, held-out {:.3e}; {:.1} s; checkpoint {}; loss curve {}",
                 r.train_rows, r.held_out_rows, r.train_mse, r.held_out_mse, r.seconds, output.display(), r.curve.display()
             );
+            Ok(())
+        }
+        Command::Track { bag, output, task, overlay, camera, frame } => {
+            let r = track::track(&track::TrackArgs { bag, output: output.clone(), task, overlay, camera, frame })?;
+            println!("tracked {} frame sets of {} in the bag ({} partial, {} skipped, {} bad messages); {:.1} ms per frame set", r.frames, r.camera_frame_sets, r.partial, r.skipped, r.bad_messages, r.mean_track_ms);
+            match r.error.as_ref().and_then(|e| Some((e.mean_mm()?, e.p95_mm()?, e.errors.len(), e.max_motion_m))) {
+                Some((mean, p95, n, motion)) => println!("tracking error vs /sim/particles over {n} frames: mean {mean:.2} mm, p95 {p95:.2} mm (largest true motion {:.1} mm)", 1000.0 * motion),
+                None => println!("no /sim/particles ground truth: tracking error not measured"),
+            }
+            println!("wrote {}", output.display());
+            if let Some(p) = r.overlay {
+                println!("overlay {}", p.display());
+            }
             Ok(())
         }
         Command::Sim { command: SimCommand::Snapshot { task, scenario, seed, output } } => {

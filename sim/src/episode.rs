@@ -82,6 +82,8 @@ pub struct EpisodeConfig {
     pub pose_every: u64,
     pub bubble_every: u64,
     pub camera_every: u64,
+    /// The ground truth (/sim/particles, /sim/object_poses); by default with the cameras.
+    pub ground_truth_every: u64,
 }
 
 impl EpisodeConfig {
@@ -112,6 +114,7 @@ impl EpisodeConfig {
             pose_every: 4,
             bubble_every: 8,
             camera_every: 24,
+            ground_truth_every: 24,
         }
     }
 }
@@ -345,6 +348,8 @@ impl Episode {
                 sink.emit(&topics::camera_masks(i), stamp, image(header(&frame), k.width, k.height, "mono8", 1, f.labels));
                 sink.emit(&topics::camera_info(i), stamp, k.camera_info(header(&frame)));
             }
+        }
+        if self.step % c.ground_truth_every == 0 {
             let (mut x, mut y, mut z, mut object) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for (k, pts) in self.particles_now().iter().enumerate() {
                 for p in pts {
