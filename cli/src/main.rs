@@ -6,15 +6,21 @@
 //! - `robopack interfaces list | show TYPE`: the message types it knows;
 //! - `robopack launch FILE`: start a launch description's processes and stop them together;
 //! - `robopack bag info | record | play`: rosbag2-compatible bags;
-//! - `robopack track BAG -o OUT`: the point_tracker's core over a bag, particles added.
+//! - `robopack track BAG -o OUT`: the point_tracker's core over a bag, particles added;
+//! - `robopack collect`, `train-tactile`, `train`: simulated data and model training;
+//! - `robopack eval-dynamics`, `eval-latents`: prediction error (paper table 1), latent probe (figure 7).
 //!
 //! Usage errors (a wrong type name, bad YAML, an unknown field) print one line and exit with 2.
 
 mod bag;
 mod collect;
+mod dynamics_data;
+mod eval_dynamics;
+mod eval_latents;
 mod launch;
 mod plot;
 mod sim_tools;
+mod train_dynamics;
 mod train_tactile;
 mod topic;
 mod track;
@@ -122,6 +128,99 @@ enum Command {
         /// cpu, cuda, cuda:N or auto.
         #[arg(long, default_value = "cpu")]
         device: String,
+    },
+    /// Train the state estimator and dynamics predictor jointly on recorded episodes.
+    Train {
+        /// box_pushing or dense_packing.
+        #[arg(long)]
+        task: String,
+        /// Bag directories, or directories holding bags.
+        #[arg(long, num_args = 1.., required = true)]
+        bags: Vec<std::path::PathBuf>,
+        /// Checkpoint path stem: STEM.safetensors + STEM.json (best validation), STEM.last.* (latest),
+        /// STEM.loss.png.
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        /// Object particles from /sim/particles (the simulator's ground truth) instead of the
+        /// tracker's /robopack/particles.
+        #[arg(long)]
+        ground_truth: bool,
+        /// The "RoboPack (no tactile)" ablation: tactile codes zeroed.
+        #[arg(long)]
+        no_tactile: bool,
+        /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
+        #[arg(long)]
+        tactile_checkpoint: Option<std::path::PathBuf>,
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Batches per epoch; 0 passes over every training window once.
+        #[arg(long, default_value_t = 0)]
+        batches_per_epoch: usize,
+        /// Windows start this many steps apart.
+        #[arg(long, default_value_t = 2)]
+        stride: usize,
+        /// Share of the episodes used for validation (every n-th episode).
+        #[arg(long, default_value_t = 0.2)]
+        validation_fraction: f64,
+        /// Stop after the epoch that passes this many minutes (resume with --resume).
+        #[arg(long)]
+        max_minutes: Option<f64>,
+        /// Go on from STEM.last.*.
+        #[arg(long)]
+        resume: bool,
+        /// Width of every MLP (the paper: 150).
+        #[arg(long, default_value_t = 150)]
+        hidden_dim: i64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// libtorch intra-op threads.
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
+        /// cpu, cuda, cuda:N or auto.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
+    /// Long-horizon prediction error of dynamics checkpoints on held-out episodes (paper table 1).
+    EvalDynamics {
+        /// Checkpoint stems (each a row of the table).
+        #[arg(long, num_args = 1.., required = true)]
+        ckpt: Vec<std::path::PathBuf>,
+        #[arg(long, num_args = 1.., required = true)]
+        bags: Vec<std::path::PathBuf>,
+        /// Object particles from /sim/particles instead of /robopack/particles.
+        #[arg(long)]
+        ground_truth: bool,
+        /// Steps the estimator runs with touch before the predictor takes over.
+        #[arg(long, default_value_t = 10)]
+        history: usize,
+        /// Write the table as markdown here.
+        #[arg(short, long)]
+        output: Option<std::path::PathBuf>,
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
+    },
+    /// Linear probe of the physics latents along held-out episodes (paper figure 7).
+    EvalLatents {
+        #[arg(long)]
+        ckpt: std::path::PathBuf,
+        #[arg(long, num_args = 1.., required = true)]
+        bags: Vec<std::path::PathBuf>,
+        #[arg(long)]
+        ground_truth: bool,
+        /// Output directory for the PNGs and the CSV.
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        /// Steps to run the estimator along each episode.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+        /// Fit the probe at every this many steps.
+        #[arg(long, default_value_t = 5)]
+        every: usize,
+        /// Steps at which to draw the PCA scatter plots.
+        #[arg(long, value_delimiter = ',', default_value = "0,10,20,50,100")]
+        scatter_at: Vec<usize>,
+        #[arg(long, default_value_t = 2)]
+        threads: i32,
     },
     /// Run the point_tracker's core over a recorded bag: a copy of it with /robopack/particles.
     Track {
@@ -417,6 +516,70 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             );
             Ok(())
         }
+        Command::Train {
+            task,
+            bags,
+            output,
+            ground_truth,
+            no_tactile,
+            tactile_checkpoint,
+            epochs,
+            batches_per_epoch,
+            stride,
+            validation_fraction,
+            max_minutes,
+            resume,
+            hidden_dim,
+            seed,
+            threads,
+            device,
+        } => {
+            let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
+            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, ..Default::default() };
+            let args = train_dynamics::TrainArgs {
+                task,
+                bags,
+                output: output.clone(),
+                tactile_checkpoint,
+                source,
+                epochs,
+                batches_per_epoch,
+                validation_fraction,
+                max_minutes,
+                resume,
+                device,
+                train,
+                hidden_dim,
+                threads,
+            };
+            let r = train_dynamics::train(&args)?;
+            println!(
+                "trained {} epochs on {} windows ({} validation); best validation MSE {:.3} mm^2; {:.0} s in all; checkpoint {}; loss curve {}",
+                r.epochs, r.train_windows, r.validation_windows, r.best_validation, r.seconds, output.display(), r.curve.display()
+            );
+            Ok(())
+        }
+        Command::EvalDynamics { ckpt, bags, ground_truth, history, output, threads } => {
+            let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
+            let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads })?;
+            print!("{table}");
+            if let Some(p) = output {
+                println!("wrote {}", p.display());
+            }
+            Ok(())
+        }
+        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads } => {
+            let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
+            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads })?;
+            println!("linear probe of the physics latents over {} episodes, classes {:?} (chance {:.2}):", r.episodes, r.classes, r.chance);
+            for (s, a) in &r.accuracy {
+                println!("  step {s:>4}: accuracy {a:.2}");
+            }
+            for f in &r.files {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
         Command::Track { bag, output, task, overlay, camera, frame } => {
             let r = track::track(&track::TrackArgs { bag, output: output.clone(), task, overlay, camera, frame })?;
             println!("tracked {} frame sets of {} in the bag ({} partial, {} skipped, {} bad messages); {:.1} ms per frame set", r.frames, r.camera_frame_sets, r.partial, r.skipped, r.bad_messages, r.mean_track_ms);
@@ -487,6 +650,16 @@ fn main() -> ExitCode {
             // The launcher stops its children and the recorder finishes its bag on a signal:
             // cancelling them would leave processes running or a bag without its summary.
             command @ (Command::Launch { .. } | Command::Bag { command: BagCommand::Record { .. } }) => run(command, ros).await,
+            // Offline work runs synchronously on this thread: a signal handler could never
+            // interrupt it, so none is installed and Ctrl-C / SIGTERM stop it the default way
+            // (training keeps what its last finished epoch saved).
+            command @ (Command::Collect { .. }
+            | Command::TrainTactile { .. }
+            | Command::Train { .. }
+            | Command::EvalDynamics { .. }
+            | Command::EvalLatents { .. }
+            | Command::Track { .. }
+            | Command::Sim { .. }) => run(command, ros).await,
             command => tokio::select! {
                 r = run(command, ros) => r,
                 _ = node_runtime::shutdown_signal() => Ok(()),

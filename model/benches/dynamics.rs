@@ -40,6 +40,15 @@ fn main() {
         let cfg = DynamicsConfig::default();
         let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
         let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
+        // Untrained heads start at zero (no motion); give them weights so the rollouts move and
+        // the bfloat16 comparison means something.
+        tch::no_grad(|| {
+            for (name, mut v) in vs.variables() {
+                if name.contains("head") {
+                    let _ = v.uniform_(-0.05, 0.05);
+                }
+            }
+        });
         let objects = Tensor::from_slice(&cluster(&centres, size)).view([1, layout.object_nodes(), 3]);
         let tools = Tensor::from_slice(&cluster(&[(0.40, 0.02), (0.40, -0.02)], 0.04)).view([1, layout.tool_nodes(), 3]);
         let edges = radius_graph(&Tensor::cat(&[&objects, &tools], 1), cfg.radius_m).num_edges();
@@ -63,13 +72,44 @@ fn main() {
         let dirs = Tensor::rand([b, 1, 1, 3], (Kind::Float, Device::Cpu)) - 0.5;
         let steps = Tensor::arange(h + 1, (Kind::Float, Device::Cpu)).view([1, h + 1, 1, 1]) * 0.004;
         let paths = tools.unsqueeze(1) + dirs * steps;
+        let chunk = 50;
         let mut roll_s = Vec::new();
         for _ in 0..if quick { 1 } else { 3 } {
             let t = Instant::now();
-            let out = tch::no_grad(|| pred.rollout(&objects, &physics0, &paths));
+            let out = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
             let _ = out.sum(Kind::Float).double_value(&[]);
             roll_s.push(t.elapsed().as_secs_f64());
         }
-        println!("  predictor rollout {b} x {h}: median {:.2} s over {} runs", median(roll_s.clone()), roll_s.len());
+        println!("  predictor rollout {b} x {h} (float32, chunks of {chunk}): median {:.2} s over {} runs", median(roll_s.clone()), roll_s.len());
+
+        // The same weights in bfloat16 (AVX512-BF16 / AMX matrix products); positions stay f32.
+        let mut vs16 = nn::VarStore::new(Device::Cpu);
+        let pred16 = Predictor::new(&(vs16.root() / "predictor"), &cfg, layout).unwrap();
+        vs16.copy(&vs).unwrap();
+        vs16.bfloat16();
+        let reference = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
+        // One unchunked run, to show what chunking buys.
+        let t = Instant::now();
+        let whole = tch::no_grad(|| pred.rollout(&objects, &physics0, &paths));
+        let whole_s = t.elapsed().as_secs_f64();
+        assert!(whole.allclose(&reference, 1e-4, 1e-6, false), "chunked and whole rollouts differ");
+        println!("  predictor rollout {b} x {h} (float32, one batch of {b}): {whole_s:.2} s");
+        let mut roll16 = Vec::new();
+        let mut out16 = None;
+        for _ in 0..if quick { 1 } else { 3 } {
+            let t = Instant::now();
+            let out = tch::no_grad(|| pred16.rollout_in_chunks(&objects, &physics0, &paths, chunk));
+            let _ = out.sum(Kind::Float).double_value(&[]);
+            roll16.push(t.elapsed().as_secs_f64());
+            out16 = Some(out);
+        }
+        let diff = (out16.unwrap() - &reference).abs();
+        println!(
+            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 after {h} steps: max {:.3} mm, mean {:.4} mm (random weights)",
+            median(roll16.clone()),
+            median(roll_s.clone()) / median(roll16.clone()),
+            diff.max().double_value(&[]) * 1e3,
+            diff.mean(Kind::Float).double_value(&[]) * 1e3
+        );
     }
 }

@@ -179,34 +179,57 @@ impl GraphNet {
         })
     }
 
-    /// Node states after propagation: `x` `[M, F]` -> `[M, H]`.
-    fn propagate(&self, x: &Tensor, graph: &Graph) -> Tensor {
-        let code = self.node_encoder.forward(x);
-        let edge_first = self.edge_encoder.part(0, &graph.features)
+    /// The kind the weights are stored in (`Float`, or `BFloat16` for a planner's copy).
+    fn kind(&self) -> Kind {
+        self.node_encoder.kind()
+    }
+
+    /// Node states after propagation: `x` `[M, F]` -> `[M, H]`, computed in the weights' kind.
+    /// Only object nodes' states are used afterwards, so the last step computes the effects of
+    /// the edges that end at an object node only (the same object-node states; tool nodes keep
+    /// their previous state).
+    fn propagate(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout) -> Tensor {
+        self.propagate_with(x, graph, layout, true)
+    }
+
+    fn propagate_with(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+        let kind = self.kind();
+        let x = x.to_kind(kind);
+        let code = self.node_encoder.forward(&x);
+        let edge_first = self.edge_encoder.part(0, &graph.features.to_kind(kind))
             + self.edge_encoder.part(1, &code).index_select(0, &graph.receivers)
             + self.edge_encoder.part(2, &code).index_select(0, &graph.senders);
         let edge_code = self.edge_encoder.finish(edge_first);
         let edge_part = self.effect.part(0, &edge_code);
         let mut h = code.shallow_clone();
-        let ones = Tensor::ones([graph.num_edges(), 1], (x.kind(), x.device()));
-        let inv_degree = aggregate(&ones, graph).clamp_min(1.0).reciprocal();
-        for _ in 0..self.cfg.propagation_steps {
-            let first = &edge_part + self.effect.part(1, &h).index_select(0, &graph.receivers) + self.effect.part(2, &h).index_select(0, &graph.senders);
+        let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, x.device()));
+        let inv_degree = aggregate(&ones, graph).clamp_min(1.0).reciprocal().to_kind(kind);
+        let steps = self.cfg.propagation_steps;
+        for step in 0..steps {
+            let (edge_part, receivers, senders) = if prune_last && step + 1 == steps {
+                let to_object = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
+                (edge_part.index_select(0, &to_object), graph.receivers.index_select(0, &to_object), graph.senders.index_select(0, &to_object))
+            } else {
+                (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
+            };
+            let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
             let effects = self.effect.finish(first);
-            let update = self.node_update.part(0, &code) + self.node_update.part(1, &(aggregate(&effects, graph) * &inv_degree));
+            let summed = Tensor::zeros([graph.num_nodes, effects.size()[1]], (kind, x.device())).index_add(0, &receivers, &effects);
+            let update = self.node_update.part(0, &code) + self.node_update.part(1, &(summed * &inv_degree));
             h = self.cfg.activation.apply(&update) + h;
         }
         h
     }
 
-    /// New object particles from the propagated states. `objects` `[B, O*P, 3]`, `h` `[B*N, H]`.
+    /// New object particles from the propagated states. `objects` `[B, O*P, 3]` (float),
+    /// `h` `[B*N, H]`.
     fn move_objects(&self, objects: &Tensor, h: &Tensor, layout: &SceneLayout) -> Tensor {
         let b = objects.size()[0];
         let (o, p) = (layout.objects, layout.points);
         let hd = self.cfg.hidden_dim;
         let h = h.view([b, layout.nodes(), hd]).narrow(1, 0, o * p);
-        let pooled = h.view([b, o, p, hd]).mean_dim([2i64].as_slice(), false, Kind::Float);
-        let raw = self.rigid_head.forward(&pooled);
+        let pooled = h.view([b, o, p, hd]).mean_dim([2i64].as_slice(), false, h.kind());
+        let raw = self.rigid_head.forward(&pooled).to_kind(Kind::Float);
         let (r, t) = bounded_transform(&raw, self.cfg.rotation_bound_deg, self.cfg.translation_bound_m);
         let pts = objects.view([b, o, p, 3]);
         let centroid = pts.mean_dim([2i64].as_slice(), true, Kind::Float);
@@ -215,8 +238,8 @@ impl GraphNet {
         let rotated = offsets.matmul(&r.transpose(-1, -2));
         let mut moved = centroid + t.unsqueeze(2) + rotated;
         if let Some(head) = &self.residual_head {
-            let res = head.forward(&h).tanh() * self.cfg.residual_bound_m;
-            moved = moved + res.view([b, o, p, 3]);
+            let res = head.forward(&h).to_kind(Kind::Float).tanh() * self.cfg.residual_bound_m;
+            moved += res.view([b, o, p, 3]);
         }
         moved.view([b, o * p, 3])
     }
@@ -338,7 +361,7 @@ impl Estimator {
         let b = state.objects.size()[0];
         let x = node_features(l, &state.objects, touch.tools_prev, touch.tools_now, &state.physics, Some((touch.codes_prev, touch.codes_now)));
         let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
-        let h = self.net.propagate(&x, &graph);
+        let h = self.net.propagate(&x, &graph, l);
         let objects = self.net.move_objects(&state.objects, &h, l);
         // Per object: mean input features and mean node states of its points.
         let (o, p) = (l.objects, l.points);
@@ -397,7 +420,7 @@ impl Predictor {
     pub fn step(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> Tensor {
         let x = node_features(&self.layout, objects, tools_prev, tools_now, physics, None);
         let graph = radius_graph(&Tensor::cat(&[objects, tools_prev], 1), self.cfg.radius_m);
-        let h = self.net.propagate(&x, &graph);
+        let h = self.net.propagate(&x, &graph, &self.layout);
         self.net.move_objects(objects, &h, &self.layout)
     }
 
@@ -416,6 +439,22 @@ impl Predictor {
             out.push(current.shallow_clone());
         }
         Tensor::stack(&out, 1)
+    }
+
+    /// [`Predictor::rollout`] over the paths `chunk` at a time: the same result, with per-edge
+    /// tensors a fraction of the size (at B = 400 one `[E, 150]` activation is 0.8 GB).
+    pub fn rollout_in_chunks(&self, objects: &Tensor, physics: &Tensor, tool_paths: &Tensor, chunk: i64) -> Tensor {
+        let b = tool_paths.size()[0];
+        let shared = objects.size()[0] == 1;
+        let parts: Vec<Tensor> = (0..b)
+            .step_by(chunk.max(1) as usize)
+            .map(|start| {
+                let len = chunk.min(b - start);
+                let (o, p) = if shared { (objects.shallow_clone(), physics.shallow_clone()) } else { (objects.narrow(0, start, len), physics.narrow(0, start, len)) };
+                self.rollout(&o, &p, &tool_paths.narrow(0, start, len))
+            })
+            .collect();
+        Tensor::cat(&parts, 0)
     }
 }
 
@@ -460,6 +499,21 @@ mod tests {
         assert!(s1.physics.allclose(&physics0, 0.0, 0.0, false));
         assert_eq!(s1.lstm.h().abs().max().double_value(&[]), 0.0);
         assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn the_pruned_last_step_gives_the_same_object_states() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let l = layout();
+        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+        let (objects, tools, _) = scene(3);
+        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+        let x = Tensor::randn([3 * l.nodes(), 22], (Kind::Float, Device::Cpu));
+        let (full, pruned) = (net.propagate_with(&x, &graph, &l, false), net.propagate_with(&x, &graph, &l, true));
+        let objects_of = |h: &Tensor| h.view([3, l.nodes(), 24]).narrow(1, 0, l.object_nodes());
+        assert!(objects_of(&full).allclose(&objects_of(&pruned), 1e-5, 1e-6, false));
+        // The tool nodes' states do differ: the shortcut is not a no-op.
+        assert!(!full.allclose(&pruned, 1e-5, 1e-6, false));
     }
 
     #[test]

@@ -13,6 +13,7 @@ pub mod data;
 pub mod device;
 pub mod dynamics;
 pub mod graph;
+pub mod metrics;
 pub mod mlp;
 pub mod tactile_ae;
 pub mod training;

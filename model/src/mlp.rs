@@ -74,6 +74,11 @@ impl Mlp {
 }
 
 impl Mlp {
+    /// The kind of the weights.
+    pub fn kind(&self) -> tch::Kind {
+        self.layers[0].ws.kind()
+    }
+
     /// Sets the last layer's weights and bias to zero, so the MLP starts by outputting 0 (heads
     /// whose output is a bounded correction start at "no change" instead of a saturated tanh).
     pub fn zero_last_layer(&mut self) {

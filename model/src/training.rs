@@ -77,8 +77,16 @@ pub struct DynamicsCheckpointMeta {
     pub seconds: f64,
 }
 
+/// `<stem>.safetensors`, `<stem>.json`: the extensions are appended, so a stem may hold dots
+/// (`box_pushing.last`).
 fn paths(stem: &Path) -> (PathBuf, PathBuf) {
-    (stem.with_extension("safetensors"), stem.with_extension("json"))
+    let with = |ext: &str| {
+        let mut s = stem.as_os_str().to_owned();
+        s.push(".");
+        s.push(ext);
+        PathBuf::from(s)
+    };
+    (with("safetensors"), with("json"))
 }
 
 pub fn save(model: &Dynamics, meta: &DynamicsCheckpointMeta, stem: &Path) -> Result<(), ModelError> {
@@ -135,7 +143,7 @@ impl Rng {
         Rng(seed ^ 0x2545_f491_4f6c_dd1d | 1)
     }
 
-    pub fn next(&mut self) -> u64 {
+    pub fn next_u64(&mut self) -> u64 {
         self.0 ^= self.0 << 13;
         self.0 ^= self.0 >> 7;
         self.0 ^= self.0 << 17;
@@ -143,7 +151,7 @@ impl Rng {
     }
 
     pub fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
+        (self.next_u64() % n.max(1) as u64) as usize
     }
 
     pub fn shuffle<T>(&mut self, v: &mut [T]) {
@@ -223,7 +231,7 @@ pub fn train_epoch(
     for (i, chunk) in batches.iter().enumerate() {
         let batch = SequenceBatch::new(episodes, chunk, cfg.sequence_len, device);
         let k = rng.below(cfg.sequence_len);
-        let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next(), device);
+        let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
         let loss = sequence_loss(model, &batch, k, cfg.no_tactile, &physics0);
         opt.backward_step(&loss);
         total += loss.double_value(&[]) * 1e6;

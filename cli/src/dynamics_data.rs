@@ -1,0 +1,150 @@
+//! Episodes for the dynamics from recorded bags: each particle observation is a step, paired
+//! with the tactile frame of the nearest stamp. Tactile frames are made by the tactile_encoder
+//! node's core over the bag's bubble topics (the same code the node runs), so training sees
+//! exactly what the node would publish.
+
+use std::path::{Path, PathBuf};
+
+use msgs::sensor_msgs::PointCloud2;
+use msgs::{cdr, topics};
+use robopack_model::data::{EpisodeData, StepData};
+use robopack_model::dynamics::SceneLayout;
+use robopack_model::tactile_ae::TactileEncoder;
+use rosbag2::Bag;
+use tactile_encoder::config::TactileEncoderConfig;
+use tactile_encoder::core::{CoreConfig, EncoderCore, TactileFrame};
+
+use crate::CliError;
+
+/// Where the object particles come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParticleSource {
+    /// `/robopack/particles`, what the point tracker publishes (and `robopack track` writes).
+    Tracked,
+    /// `/sim/particles`, the simulator's ground truth.
+    GroundTruth,
+}
+
+impl ParticleSource {
+    pub fn topic(&self) -> &'static str {
+        match self {
+            ParticleSource::Tracked => "/robopack/particles",
+            ParticleSource::GroundTruth => "/sim/particles",
+        }
+    }
+}
+
+/// A step is paired with a tactile frame at most this far from its stamp.
+const PAIR_NS: i64 = 20_000_000;
+
+/// Every bag directory at or below each path, sorted.
+pub fn find_bags(paths: &[PathBuf]) -> Vec<PathBuf> {
+    fn walk(path: &Path, out: &mut Vec<PathBuf>) {
+        if path.join("metadata.yaml").is_file() {
+            out.push(path.to_path_buf());
+            return;
+        }
+        if let Ok(entries) = std::fs::read_dir(path) {
+            let mut dirs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+            dirs.sort();
+            for d in dirs {
+                walk(&d, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for p in paths {
+        walk(p, &mut out);
+    }
+    out
+}
+
+/// The tactile frames of a bag, in stamp order.
+fn tactile_frames(msgs: &[rosbag2::RawMessage], encoder: TactileEncoder, bag: &Path) -> Result<Vec<TactileFrame>, CliError> {
+    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+    let mut core = EncoderCore::new(CoreConfig::from_params(&TactileEncoderConfig::default()), encoder);
+    let mut frames = Vec::new();
+    for m in msgs {
+        let bubble = |suffix: &str| topics::BUBBLES.iter().copied().find(|b| m.topic == format!("/bubble_{b}/{suffix}"));
+        let out = if let Some(b) = bubble("depth/image_rect_raw") {
+            core.on_depth(b, cdr::decode(&m.data).map_err(|e| err(e.to_string()))?)
+        } else if let Some(b) = bubble("flow") {
+            core.on_flow(b, cdr::decode(&m.data).map_err(|e| err(e.to_string()))?)
+        } else if let Some(b) = bubble("depth/camera_info") {
+            core.on_camera_info(b, &cdr::decode(&m.data).map_err(|e| err(e.to_string()))?).map(|_| Vec::new())
+        } else if m.topic == topics::TF_STATIC.name.as_ref() {
+            core.on_tf_static(&cdr::decode(&m.data).map_err(|e| err(e.to_string()))?).map(|_| Vec::new())
+        } else if m.topic == topics::CURRENT_POSE.name.as_ref() {
+            core.on_pose(&cdr::decode(&m.data).map_err(|e| err(e.to_string()))?, &m.topic)
+        } else {
+            continue;
+        };
+        frames.extend(out.map_err(|e| err(e.to_string()))?);
+    }
+    Ok(frames)
+}
+
+/// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
+fn scenario_of(msgs: &[rosbag2::RawMessage], bag: &Path) -> String {
+    msgs.iter()
+        .find(|m| m.topic == "/sim/scenario")
+        .and_then(|m| cdr::decode::<msgs::std_msgs::String>(&m.data).ok())
+        .and_then(|s| s.data.lines().find_map(|l| l.strip_prefix("scenario: ").map(|v| v.trim().to_string())))
+        .unwrap_or_else(|| bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default())
+}
+
+/// One bag as an episode.
+pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<EpisodeData, CliError> {
+    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
+    let encoder = TactileEncoder::load(tactile_checkpoint, tch::Device::Cpu).map_err(|e| err(format!("tactile checkpoint: {e}")))?;
+    let tactile = tactile_frames(&msgs, encoder, bag)?;
+    let mut steps = Vec::new();
+    let mut layout: Option<SceneLayout> = None;
+    for m in msgs.iter().filter(|m| m.topic == source.topic()) {
+        let cloud: PointCloud2 = cdr::decode(&m.data).map_err(|e| err(e.to_string()))?;
+        let xyz = cloud.read_xyz().map_err(|e| err(format!("{}: {e}", source.topic())))?;
+        let object = cloud.read_column::<u32>("object").map_err(|e| err(format!("{}: {e}", source.topic())))?;
+        let objects = object.iter().copied().max().unwrap_or(0) as i64;
+        if objects == 0 || xyz.len() as i64 != objects * 20 {
+            return Err(err(format!("{}: {} points for {objects} objects; 20 per object expected", source.topic(), xyz.len())));
+        }
+        let t = cloud.header.stamp.as_nanos();
+        let Some(frame) = tactile.iter().min_by_key(|f| (f.stamp.as_nanos() - t).abs()) else { continue };
+        if (frame.stamp.as_nanos() - t).abs() > PAIR_NS || frame.points.len() != 40 {
+            continue;
+        }
+        let this = SceneLayout { objects, tools: 2, points: 20 };
+        if *layout.get_or_insert(this) != this {
+            return Err(err(format!("the number of objects changes within the episode ({objects} at {t} ns)")));
+        }
+        steps.push(StepData {
+            stamp_ns: t,
+            objects: xyz,
+            tools: frame.points.iter().map(|p| p.position).collect(),
+            codes: frame.points.iter().map(|p| std::array::from_fn(|k| p.code.get(k).copied().unwrap_or(0.0))).collect(),
+        });
+    }
+    let Some(layout) = layout else {
+        return Err(err(format!("no {} message paired with a two-bubble tactile frame", source.topic())));
+    };
+    let name = bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let ep = EpisodeData { name, scenario: scenario_of(&msgs, bag), layout, steps };
+    ep.validate().map_err(|e| err(e.to_string()))?;
+    Ok(ep)
+}
+
+/// Every bag under `paths`, with a progress line.
+pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, what: &str) -> Result<Vec<EpisodeData>, CliError> {
+    let bags = find_bags(paths);
+    if bags.is_empty() {
+        return Err(CliError::Usage(format!("no bags (directories with metadata.yaml) under {paths:?}")));
+    }
+    let mut out = Vec::new();
+    for (i, b) in bags.iter().enumerate() {
+        eprint!("\r[{what}] reading bags {}/{}   ", i + 1, bags.len());
+        out.push(load_episode(b, tactile_checkpoint, source)?);
+    }
+    eprintln!();
+    Ok(out)
+}

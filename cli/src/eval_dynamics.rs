@@ -1,0 +1,125 @@
+//! `robopack eval-dynamics --ckpt STEM... --bags DIR...`: long-horizon prediction error as in the
+//! paper's table 1. Each held-out episode is cut into non-overlapping windows of the checkpoint's
+//! sequence length (25 steps); the estimator runs `--history` steps with touch from the observed
+//! particles of the window's first step, then the predictor runs the rest of the window open-loop;
+//! the errors of the predictor's steps (MSE, EMD with an exact assignment per object, Chamfer
+//! distance per object) are averaged per window, and windows give the mean and its 95% confidence
+//! interval, per scenario (box configuration) and overall. Writes a markdown table.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use robopack_model::data::{windows, SequenceBatch};
+use robopack_model::dynamics::sample_physics0;
+use robopack_model::metrics::{chamfer, emd, mean_ci95, mse};
+use robopack_model::training;
+
+use crate::dynamics_data::{load_episodes, ParticleSource};
+use crate::CliError;
+
+pub struct EvalArgs {
+    pub checkpoints: Vec<PathBuf>,
+    pub bags: Vec<PathBuf>,
+    pub source: ParticleSource,
+    pub history: usize,
+    pub output: Option<PathBuf>,
+    pub threads: i32,
+}
+
+/// A point-set distance.
+type Metric = dyn Fn(&[[f32; 3]], &[[f32; 3]]) -> f64;
+
+/// Per-window errors: MSE (mm^2), EMD (mm), CD (mm).
+#[derive(Debug, Clone, Copy)]
+struct WindowError {
+    mse_mm2: f64,
+    emd_mm: f64,
+    cd_mm: f64,
+}
+
+pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
+    tch::set_num_threads(args.threads);
+    let mut table = String::from("| scenario | model | windows | MSE (mm^2) | EMD (mm) | CD (mm) |\n|---|---|---|---|---|---|\n");
+    let mut episodes_cache: BTreeMap<String, Vec<robopack_model::data::EpisodeData>> = BTreeMap::new();
+    let mut rows: Vec<(String, String, Vec<WindowError>)> = Vec::new();
+    let mut window_len = 0;
+    let mut static_rows: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
+    for (ci, ckpt) in args.checkpoints.iter().enumerate() {
+        let (model, meta) = training::load(ckpt, tch::Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
+        let tactile = meta.tactile_checkpoint.clone();
+        if !episodes_cache.contains_key(&tactile) {
+            let eps = load_episodes(&args.bags, std::path::Path::new(&tactile), args.source, "eval-dynamics")?;
+            episodes_cache.insert(tactile.clone(), eps);
+        }
+        let episodes = &episodes_cache[&tactile];
+        let len = meta.train.sequence_len;
+        window_len = len;
+        if args.history + 1 >= len {
+            return Err(CliError::Usage(format!("--history {} leaves no predicted step in {len}-step windows", args.history)));
+        }
+        let name = ckpt.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        let mut per_scenario: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
+        let all = windows(episodes, len, len);
+        for (i, w) in all.iter().enumerate() {
+            eprint!("\r[eval-dynamics] {name}: window {}/{}   ", i + 1, all.len());
+            let ep = &episodes[w.episode];
+            if ep.layout != meta.layout {
+                return Err(CliError::Usage(format!("{}: {} objects, the checkpoint was trained on {}", ep.name, ep.layout.objects, meta.layout.objects)));
+            }
+            let batch = SequenceBatch::new(episodes, std::slice::from_ref(w), len, tch::Device::Cpu);
+            // The same initial physics vector for every model on the same window.
+            let physics0 = sample_physics0(1, meta.layout.objects, meta.dynamics.physics_dim, meta.dynamics.physics_init_std, 7_000_000 + i as u64, tch::Device::Cpu);
+            let (pred, _) = tch::no_grad(|| training::predict_sequence(&model, &batch, args.history, meta.train.no_tactile, &physics0));
+            let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
+            let n = meta.layout.object_nodes() as usize;
+            let p = meta.layout.points as usize;
+            let score = |got_at: &dyn Fn(usize) -> Vec<[f32; 3]>| {
+                let mut errs = Vec::new();
+                for s in args.history + 1..len {
+                    let got = got_at(s);
+                    let want = &ep.steps[w.start + s].objects;
+                    let per_object = |f: &Metric| (0..n / p).map(|o| f(&got[o * p..(o + 1) * p], &want[o * p..(o + 1) * p])).sum::<f64>() / (n / p) as f64;
+                    errs.push(WindowError { mse_mm2: mse(&got, want) * 1e6, emd_mm: per_object(&emd) * 1e3, cd_mm: per_object(&chamfer) * 1e3 });
+                }
+                let k = errs.len() as f64;
+                WindowError { mse_mm2: errs.iter().map(|e| e.mse_mm2).sum::<f64>() / k, emd_mm: errs.iter().map(|e| e.emd_mm).sum::<f64>() / k, cd_mm: errs.iter().map(|e| e.cd_mm).sum::<f64>() / k }
+            };
+            let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
+            per_scenario.entry(ep.scenario.clone()).or_default().push(mean);
+            if ci == 0 {
+                // Reference: nothing moves from the window's first observation.
+                static_rows.entry(ep.scenario.clone()).or_default().push(score(&|_| ep.steps[w.start].objects.clone()));
+            }
+        }
+        eprintln!();
+        let label = if meta.train.no_tactile { format!("{name} (no tactile)") } else { format!("{name} (RoboPack)") };
+        let everything: Vec<WindowError> = per_scenario.values().flatten().copied().collect();
+        for (scenario, errs) in per_scenario {
+            rows.push((scenario, label.clone(), errs));
+        }
+        rows.push(("all".into(), label, everything));
+    }
+    let everything: Vec<WindowError> = static_rows.values().flatten().copied().collect();
+    for (scenario, errs) in static_rows {
+        rows.push((scenario, "static (nothing moves)".into(), errs));
+    }
+    rows.push(("all".into(), "static (nothing moves)".into(), everything));
+    // By scenario ("all" last), keeping the models' order within one.
+    rows.sort_by(|a, b| (a.0 == "all", &a.0).cmp(&(b.0 == "all", &b.0)));
+    for (scenario, label, errs) in &rows {
+        let f = |g: &dyn Fn(&WindowError) -> f64| {
+            let (m, ci) = mean_ci95(&errs.iter().map(g).collect::<Vec<_>>());
+            format!("{m:.3} ± {ci:.3}")
+        };
+        table.push_str(&format!("| {scenario} | {label} | {} | {} | {} | {} |\n", errs.len(), f(&|e| e.mse_mm2), f(&|e| e.emd_mm), f(&|e| e.cd_mm)));
+    }
+    if let Some(path) = &args.output {
+        let text = format!(
+            "# Long-horizon prediction error\n\n{} history steps with touch, then the predictor open-loop to the end of each {}-step window; errors over the predicted steps; mean ± 95% confidence interval over windows.\n\n{table}",
+            args.history,
+            window_len
+        );
+        std::fs::write(path, text).map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
+    }
+    Ok(table)
+}

@@ -1,0 +1,73 @@
+//! `robopack train`, `eval-dynamics` and `eval-latents` end to end on the committed box-pushing
+//! bags (ground-truth particles at 5 Hz, ~37 steps per episode), with a tiny network so it runs
+//! in seconds: checkpoints with config and history, resuming, the loss curve, the markdown
+//! table with both models, and the latent-probe outputs.
+
+use std::path::Path;
+use std::process::Command;
+
+fn robopack(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(args).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).to_string(), String::from_utf8_lossy(&out.stderr).to_string())
+}
+
+#[test]
+fn train_resume_evaluate_and_probe_on_recorded_bags() {
+    let dir = std::env::temp_dir().join(format!("robopack_dynamics_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bags = concat!(env!("CARGO_MANIFEST_DIR"), "/../bags/box_pushing");
+    let tactile = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/checkpoints/tactile/box_pushing");
+    let stem = dir.join("bp");
+    let stem_s = stem.display().to_string();
+    let common = ["--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1"];
+    let mut args = vec!["train"];
+    args.extend(common);
+    args.extend(["--epochs", "2", "-o", &stem_s]);
+    let (ok, stdout, stderr) = robopack(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("trained 2 epochs"), "{stdout}");
+    for ext in ["safetensors", "json", "loss.png", "last.safetensors", "last.json"] {
+        assert!(stem.with_extension(ext).is_file(), "missing {ext}");
+    }
+    // Resume from STEM.last: one more epoch, the history grows to 3.
+    let mut args = vec!["train"];
+    args.extend(common);
+    args.extend(["--epochs", "3", "--resume", "-o", &stem_s]);
+    let (ok, stdout, stderr) = robopack(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stem.with_extension("last.json")).unwrap()).unwrap();
+    assert_eq!(meta["epochs"], 3);
+    assert_eq!(meta["history"].as_array().unwrap().len(), 3);
+    assert_eq!(meta["dynamics"]["hidden_dim"], 16);
+    assert_eq!(meta["layout"]["objects"], 1);
+    assert_eq!(meta["validation_episodes"].as_array().unwrap().len(), 1);
+
+    // The ablation, then both in one table.
+    let ablation = dir.join("bp_nt").display().to_string();
+    let mut args = vec!["train"];
+    args.extend(common);
+    args.extend(["--epochs", "1", "--no-tactile", "-o", &ablation]);
+    let (ok, stdout, stderr) = robopack(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    let table = dir.join("table.md").display().to_string();
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, &ablation, "--bags", bags, "--ground-truth", "--history", "10", "-o", &table, "--threads", "1"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let md = std::fs::read_to_string(&table).unwrap();
+    // Four box configurations + "all", for each model and the static reference.
+    assert_eq!(md.lines().filter(|l| l.starts_with("| box_") || l.starts_with("| all")).count(), 15, "{md}");
+    assert!(md.contains("static (nothing moves)"), "{md}");
+    assert!(md.contains("(no tactile)") && md.contains("(RoboPack)"), "{md}");
+
+    let probe = dir.join("probe");
+    let probe_s = probe.display().to_string();
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0,20", "-o", &probe_s, "--threads", "1"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("step    0: accuracy") && stdout.contains("step   20: accuracy"), "{stdout}");
+    for f in ["latent_probe_accuracy.png", "latent_probe_accuracy.csv", "latent_pca_step000.png", "latent_pca_step020.png"] {
+        assert!(Path::new(&probe).join(f).is_file(), "missing {f}");
+    }
+    // A bad task is a usage error.
+    let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "juggling", "--bags", bags, "-o", "/tmp/x"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
