@@ -140,6 +140,27 @@ impl SplitMlp {
         }
         h
     }
+
+    /// The input of the last layer (everything but its matrix product); needs 2+ layers.
+    fn finish_hidden(&self, first: Tensor) -> Tensor {
+        let mut h = self.activation.apply(&first);
+        for l in &self.rest[..self.rest.len() - 1] {
+            h = self.activation.apply(&l.forward(&h));
+        }
+        h
+    }
+
+    /// `next(last(x))` as one linear map `(W, b)` with `W = W_next W_last`,
+    /// `b = W_next b_last (+ b_next)`: two matrix products with nothing between them, folded.
+    fn fold_last_into(&self, next: &nn::Linear) -> (Tensor, Tensor) {
+        let last = &self.rest[self.rest.len() - 1];
+        let w = next.ws.matmul(&last.ws);
+        let mut b = last.bs.as_ref().map(|b| next.ws.matmul(&b.unsqueeze(1)).squeeze_dim(1)).unwrap_or_else(|| Tensor::zeros([w.size()[0]], (w.kind(), w.device())));
+        if let Some(nb) = &next.bs {
+            b += nb;
+        }
+        (w, b)
+    }
 }
 
 /// Node encoder, edge encoder, effect MLP and the rigid/residual heads.
@@ -192,7 +213,55 @@ impl GraphNet {
         self.propagate_with(x, graph, layout, true)
     }
 
+    /// Propagation, written so that per-edge work is as small as the same function allows:
+    /// - the edge encoder's last layer and the effect MLP's edge-code part are two linear maps in
+    ///   a row, folded into one per-edge product;
+    /// - the effect MLP's last layer, the mean over incoming edges and the node propagator's
+    ///   effect part are linear too, so the mean is taken over the last layer's *input* and the
+    ///   folded map applied once per node instead of once per edge (a node without incoming
+    ///   edges gets 0, as before: the folded bias is masked by "has an edge").
+    ///
+    /// [`GraphNet::propagate_plain`] is the literal form; a test checks they agree.
     fn propagate_with(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+        if self.cfg.mlp_layers < 2 {
+            return self.propagate_plain(x, graph, layout, prune_last);
+        }
+        let kind = self.kind();
+        let x = x.to_kind(kind);
+        let code = self.node_encoder.forward(&x);
+        let edge_first = self.edge_encoder.part(0, &graph.features.to_kind(kind))
+            + self.edge_encoder.part(1, &code).index_select(0, &graph.receivers)
+            + self.edge_encoder.part(2, &code).index_select(0, &graph.senders);
+        let (w_edge, b_edge) = self.edge_encoder.fold_last_into(&self.effect.first[0]);
+        let edge_part = self.edge_encoder.finish_hidden(edge_first).linear(&w_edge, Some(&b_edge));
+        let (w_eff, b_eff) = self.effect.fold_last_into(&self.node_update.first[1]);
+        let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, x.device()));
+        let degree = aggregate(&ones, graph);
+        let inv_degree = degree.clamp_min(1.0).reciprocal().to_kind(kind);
+        let code_part = self.node_update.part(0, &code);
+        let mut h = code.shallow_clone();
+        let steps = self.cfg.propagation_steps;
+        for step in 0..steps {
+            let (edge_part, receivers, senders) = if prune_last && step + 1 == steps {
+                let to_object = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
+                (edge_part.index_select(0, &to_object), graph.receivers.index_select(0, &to_object), graph.senders.index_select(0, &to_object))
+            } else {
+                (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
+            };
+            let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
+            let hidden = self.effect.finish_hidden(first);
+            let mean_hidden = Tensor::zeros([graph.num_nodes, hidden.size()[1]], (kind, x.device())).index_add(0, &receivers, &hidden) * &inv_degree;
+            // Nodes that receive an effect this step (all but isolated ones; object nodes only in
+            // a pruned last step) get the folded bias.
+            let has_edge = Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, &receivers, 1.0);
+            let update = &code_part + mean_hidden.linear(&w_eff, None::<&Tensor>) + has_edge * b_eff.unsqueeze(0);
+            h = self.cfg.activation.apply(&update) + h;
+        }
+        h
+    }
+
+    /// The literal propagation: per-edge effects, their mean, the node propagator.
+    fn propagate_plain(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
         let kind = self.kind();
         let x = x.to_kind(kind);
         let code = self.node_encoder.forward(&x);
@@ -499,6 +568,22 @@ mod tests {
         assert!(s1.physics.allclose(&physics0, 0.0, 0.0, false));
         assert_eq!(s1.lstm.h().abs().max().double_value(&[]), 0.0);
         assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn the_folded_propagation_equals_the_literal_one() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let l = layout();
+        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+        let (objects, tools, _) = scene(2);
+        // One node far from everything: no incoming edges (the masked bias).
+        tch::no_grad(|| objects.get(0).get(0).copy_(&Tensor::from_slice(&[5.0f32, 5.0, 5.0])));
+        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+        let x = Tensor::randn([2 * l.nodes(), 22], (Kind::Float, Device::Cpu));
+        for prune in [false, true] {
+            let (plain, folded) = (net.propagate_plain(&x, &graph, &l, prune), net.propagate_with(&x, &graph, &l, prune));
+            assert!(plain.allclose(&folded, 1e-4, 1e-5, false), "prune {prune}: max diff {}", (&plain - &folded).abs().max().double_value(&[]));
+        }
     }
 
     #[test]
