@@ -4,9 +4,11 @@
 //! this machine's CPU with 2 libtorch threads, with the paper's network (width 150, 3 layers, 3
 //! propagation steps, radius 0.15 m), for two scenes:
 //! - "ours": box pushing as this project simulates it: 1 box x 20 points + 2 bubbles x 20 = 60 nodes;
-//! - "authors' scale": 2 objects + 2 tools x 20 = 80 nodes with about 3750 edges, the size of the
-//!   authors' box-pushing scene the issue quotes (329 s rollout, 31.7 ms estimator step).
+//! - "authors' scale": 2 objects + 2 tools x 20 = 80 nodes with 3892 edges (about the 3750 of the
+//!   authors' box-pushing scene the issue quotes: 329 s rollout, 31.7 ms estimator step).
 //! Weights are random (seeded): speed does not depend on their values.
+//! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`, `--whole`
+//! (also one unchunked rollout).
 
 use std::time::Instant;
 
@@ -30,12 +32,19 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn main() {
     tch::set_num_threads(2);
     tch::manual_seed(0);
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let whole = args.iter().any(|a| a == "--whole");
+    let runs: usize = args.iter().position(|a| a == "--runs").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(3);
+    let only: Option<String> = args.iter().position(|a| a == "--scene").and_then(|i| args.get(i + 1)).cloned();
     let scenes = [
         ("ours (box pushing: 1 box + 2 bubbles)", SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
-        ("authors' scale (2 objects + 2 tools)", SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.47, 0.03)], 0.12),
+        ("authors' scale (2 objects + 2 tools)", SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
     ];
     for (name, layout, centres, size) in scenes {
+        if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
+            continue;
+        }
         let vs = nn::VarStore::new(Device::Cpu);
         let cfg = DynamicsConfig::default();
         let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
@@ -74,7 +83,7 @@ fn main() {
         let paths = tools.unsqueeze(1) + dirs * steps;
         let chunk = 50;
         let mut roll_s = Vec::new();
-        for _ in 0..if quick { 1 } else { 3 } {
+        for _ in 0..if quick { 1 } else { runs } {
             let t = Instant::now();
             let out = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
             let _ = out.sum(Kind::Float).double_value(&[]);
@@ -88,15 +97,17 @@ fn main() {
         vs16.copy(&vs).unwrap();
         vs16.bfloat16();
         let reference = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
-        // One unchunked run, to show what chunking buys.
-        let t = Instant::now();
-        let whole = tch::no_grad(|| pred.rollout(&objects, &physics0, &paths));
-        let whole_s = t.elapsed().as_secs_f64();
-        assert!(whole.allclose(&reference, 1e-4, 1e-6, false), "chunked and whole rollouts differ");
-        println!("  predictor rollout {b} x {h} (float32, one batch of {b}): {whole_s:.2} s");
+        if whole {
+            // One unchunked run, to show what chunking buys.
+            let t = Instant::now();
+            let all = tch::no_grad(|| pred.rollout(&objects, &physics0, &paths));
+            let whole_s = t.elapsed().as_secs_f64();
+            assert!(all.allclose(&reference, 1e-4, 1e-6, false), "chunked and whole rollouts differ");
+            println!("  predictor rollout {b} x {h} (float32, one batch of {b}): {whole_s:.2} s");
+        }
         let mut roll16 = Vec::new();
         let mut out16 = None;
-        for _ in 0..if quick { 1 } else { 3 } {
+        for _ in 0..if quick { 1 } else { runs } {
             let t = Instant::now();
             let out = tch::no_grad(|| pred16.rollout_in_chunks(&objects, &physics0, &paths, chunk));
             let _ = out.sum(Kind::Float).double_value(&[]);
