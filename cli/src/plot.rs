@@ -8,6 +8,29 @@ pub struct Series<'a> {
     pub colour: [u8; 3],
 }
 
+/// Each series as connected straight segments, x spread over the plot width.
+fn draw_series(series: &[Series], margin: usize, pw: usize, to_y: &dyn Fn(f64) -> usize, set: &mut dyn FnMut(usize, usize, [u8; 3])) {
+    for s in series {
+        let n = s.values.len().max(2);
+        let mut last: Option<(usize, usize)> = None;
+        for (i, v) in s.values.iter().enumerate() {
+            let (x, y) = (margin + i * (pw - 1) / (n - 1), to_y(*v));
+            if let Some((x0, y0)) = last {
+                // A straight segment, sampled densely enough to be continuous.
+                let steps = x.abs_diff(x0).max(y.abs_diff(y0)).max(1);
+                for k in 0..=steps {
+                    let t = k as f64 / steps as f64;
+                    let xi = (x0 as f64 + t * (x as f64 - x0 as f64)).round() as usize;
+                    let yi = (y0 as f64 + t * (y as f64 - y0 as f64)).round() as usize;
+                    set(xi, yi, s.colour);
+                    set(xi, yi + 1, s.colour);
+                }
+            }
+            last = Some((x, y));
+        }
+    }
+}
+
 /// Draws the series on a log-scale y axis (losses span decades) with a light grid at each decade.
 pub fn log_plot_png(path: &Path, series: &[Series], width: u32, height: u32) -> std::io::Result<()> {
     let (w, h) = (width as usize, height as usize);
@@ -37,26 +60,7 @@ pub fn log_plot_png(path: &Path, series: &[Series], width: u32, height: u32) -> 
     for x in margin..margin + pw {
         set(x, margin + ph, [0, 0, 0]);
     }
-    for s in series {
-        let n = s.values.len().max(2);
-        let mut last: Option<(usize, usize)> = None;
-        for (i, v) in s.values.iter().enumerate() {
-            let x = margin + i * (pw - 1) / (n - 1);
-            let y = to_y(*v);
-            if let Some((x0, y0)) = last {
-                // A straight segment, sampled densely enough to be continuous.
-                let steps = x.abs_diff(x0).max(y.abs_diff(y0)).max(1);
-                for k in 0..=steps {
-                    let t = k as f64 / steps as f64;
-                    let xi = (x0 as f64 + t * (x as f64 - x0 as f64)).round() as usize;
-                    let yi = (y0 as f64 + t * (y as f64 - y0 as f64)).round() as usize;
-                    set(xi, yi, s.colour);
-                    set(xi, yi + 1, s.colour);
-                }
-            }
-            last = Some((x, y));
-        }
-    }
+    draw_series(series, margin, pw, &to_y, &mut set);
     sim::picture::write_rgb_png(path, width, height, &img)
 }
 
@@ -90,24 +94,7 @@ pub fn line_plot_png(path: &Path, series: &[Series], lo: f64, hi: f64, reference
     for x in margin..margin + pw {
         set(x, margin + ph, [0, 0, 0]);
     }
-    for s in series {
-        let n = s.values.len().max(2);
-        let mut last: Option<(usize, usize)> = None;
-        for (i, v) in s.values.iter().enumerate() {
-            let (x, y) = (margin + i * (pw - 1) / (n - 1), to_y(*v));
-            if let Some((x0, y0)) = last {
-                let steps = x.abs_diff(x0).max(y.abs_diff(y0)).max(1);
-                for k in 0..=steps {
-                    let t = k as f64 / steps as f64;
-                    let xi = (x0 as f64 + t * (x as f64 - x0 as f64)).round() as usize;
-                    let yi = (y0 as f64 + t * (y as f64 - y0 as f64)).round() as usize;
-                    set(xi, yi, s.colour);
-                    set(xi, yi + 1, s.colour);
-                }
-            }
-            last = Some((x, y));
-        }
-    }
+    draw_series(series, margin, pw, &to_y, &mut set);
     sim::picture::write_rgb_png(path, width, height, &img)
 }
 

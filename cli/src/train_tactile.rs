@@ -55,21 +55,6 @@ pub fn episode_signals(bag: &Path) -> Result<Vec<[f32; 5]>, CliError> {
     Ok(rows)
 }
 
-/// Every bag directory at or below `path` (a bag holds metadata.yaml).
-fn find_bags(path: &Path, out: &mut Vec<PathBuf>) {
-    if path.join("metadata.yaml").is_file() {
-        out.push(path.to_path_buf());
-        return;
-    }
-    if let Ok(entries) = std::fs::read_dir(path) {
-        let mut dirs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
-        dirs.sort();
-        for d in dirs {
-            find_bags(&d, out);
-        }
-    }
-}
-
 pub struct TrainArgs {
     pub bags: Vec<PathBuf>,
     pub output: PathBuf,
@@ -91,10 +76,7 @@ pub struct TrainReport {
 }
 
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
-    let mut bags = Vec::new();
-    for b in &args.bags {
-        find_bags(b, &mut bags);
-    }
+    let bags = crate::dynamics_data::find_bags(&args.bags);
     if bags.len() < 2 {
         return Err(CliError::Usage(format!("found {} bag(s) under {:?}; need at least 2 to hold one out", bags.len(), args.bags)));
     }

@@ -242,12 +242,7 @@ impl GraphNet {
         let mut h = code.shallow_clone();
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
-            let (edge_part, receivers, senders) = if prune_last && step + 1 == steps {
-                let to_object = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
-                (edge_part.index_select(0, &to_object), graph.receivers.index_select(0, &to_object), graph.senders.index_select(0, &to_object))
-            } else {
-                (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
-            };
+            let (edge_part, receivers, senders) = step_edges(&edge_part, graph, layout, prune_last && step + 1 == steps);
             let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
             let hidden = self.effect.finish_hidden(first);
             let mean_hidden = Tensor::zeros([graph.num_nodes, hidden.size()[1]], (kind, x.device())).index_add(0, &receivers, &hidden) * &inv_degree;
@@ -275,12 +270,7 @@ impl GraphNet {
         let inv_degree = aggregate(&ones, graph).clamp_min(1.0).reciprocal().to_kind(kind);
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
-            let (edge_part, receivers, senders) = if prune_last && step + 1 == steps {
-                let to_object = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
-                (edge_part.index_select(0, &to_object), graph.receivers.index_select(0, &to_object), graph.senders.index_select(0, &to_object))
-            } else {
-                (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
-            };
+            let (edge_part, receivers, senders) = step_edges(&edge_part, graph, layout, prune_last && step + 1 == steps);
             let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
             let effects = self.effect.finish(first);
             let summed = Tensor::zeros([graph.num_nodes, effects.size()[1]], (kind, x.device())).index_add(0, &receivers, &effects);
@@ -311,6 +301,17 @@ impl GraphNet {
             moved += res.view([b, o, p, 3]);
         }
         moved.view([b, o * p, 3])
+    }
+}
+
+/// The edges a propagation step computes: all, or (`to_objects_only`) those ending at an object
+/// node, as (per-edge part, receivers, senders).
+fn step_edges(edge_part: &Tensor, graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Tensor, Tensor, Tensor) {
+    if to_objects_only {
+        let keep = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
+        (edge_part.index_select(0, &keep), graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep))
+    } else {
+        (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
     }
 }
 

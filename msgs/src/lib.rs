@@ -165,3 +165,18 @@ impl<T: RosType, const N: usize> RosType for [T; N] {
         T::collect_message_types(out)
     }
 }
+
+/// A received message that could not be used, with the topic it came on: what node cores return
+/// for bad input, so the ROS shell can log and count it under the topic's name.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{topic}: {reason}")]
+pub struct InputError {
+    pub topic: String,
+    pub reason: String,
+}
+
+impl InputError {
+    pub fn new(topic: &str, reason: impl Into<String>) -> InputError {
+        InputError { topic: topic.to_string(), reason: reason.into() }
+    }
+}

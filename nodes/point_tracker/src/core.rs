@@ -24,16 +24,10 @@ use tracker::{camera_extrinsic, fuse, CameraInput, Intrinsics, Topic, Tracker, T
 
 use crate::config::PointTrackerConfig;
 
-/// A message that could not be used, with the topic it came on.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{topic}: {reason}")]
-pub struct InputError {
-    pub topic: String,
-    pub reason: String,
-}
+pub use msgs::InputError;
 
 fn input_error(topic: &str, reason: impl Into<String>) -> InputError {
-    InputError { topic: topic.to_string(), reason: reason.into() }
+    InputError::new(topic, reason)
 }
 
 /// The topic names of one camera (after remapping).
