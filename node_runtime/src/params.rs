@@ -258,3 +258,27 @@ mod tests {
         assert!(p.take_bool("use_sim_time").is_err());
     }
 }
+
+/// Checks for `NodeConfig::validate`: every `(name, value)` is a finite number >= 0 (durations,
+/// tolerances); the error names the first that is not.
+pub fn check_non_negative(fields: &[(&str, f64)]) -> Result<(), String> {
+    match fields.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+        Some((name, v)) => Err(format!("{name} must be a number >= 0, got {v}")),
+        None => Ok(()),
+    }
+}
+
+/// Checks for `NodeConfig::validate`: a map of frame -> `[x, y, z, qx, qy, qz, qw]` extrinsics,
+/// each 7 finite numbers with a unit quaternion; the error names `extrinsics.<frame>`.
+pub fn check_extrinsics(extrinsics: &std::collections::BTreeMap<String, Vec<f64>>) -> Result<(), String> {
+    for (frame, v) in extrinsics {
+        if v.len() != 7 || v.iter().any(|x| !x.is_finite()) {
+            return Err(format!("extrinsics.{frame} must be 7 finite numbers [x, y, z, qx, qy, qz, qw], got {v:?}"));
+        }
+        let n = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]).sqrt();
+        if (n - 1.0).abs() > 1e-3 {
+            return Err(format!("extrinsics.{frame}: quaternion norm {n}, expected 1"));
+        }
+    }
+    Ok(())
+}

@@ -86,34 +86,21 @@ impl NodeConfig for TactileEncoderConfig {
         if self.points_per_bubble == 0 {
             return Err("points_per_bubble must be >= 1".into());
         }
-        for (name, v) in [
+        node_runtime::params::check_non_negative(&[
             ("depth_flow_tolerance_s", self.depth_flow_tolerance_s),
             ("bubble_sync_tolerance_s", self.bubble_sync_tolerance_s),
             ("max_wait_s", self.max_wait_s),
             ("stale_after_s", self.stale_after_s),
             ("pose_tolerance_s", self.pose_tolerance_s),
             ("status_period_s", self.status_period_s),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{name} must be a number >= 0, got {v}"));
-            }
-        }
+        ])?;
         if !(self.fallback_depth_m.is_finite() && self.fallback_depth_m > 0.0) {
             return Err(format!("fallback_depth_m must be > 0, got {}", self.fallback_depth_m));
         }
         if self.stale_after_s < self.max_wait_s {
             return Err(format!("stale_after_s ({}) must be >= max_wait_s ({})", self.stale_after_s, self.max_wait_s));
         }
-        for (frame, v) in &self.extrinsics {
-            if v.len() != 7 || v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("extrinsics.{frame} must be 7 finite numbers [x, y, z, qx, qy, qz, qw], got {v:?}"));
-            }
-            let n = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]).sqrt();
-            if (n - 1.0).abs() > 1e-3 {
-                return Err(format!("extrinsics.{frame}: quaternion norm {n}, expected 1"));
-            }
-        }
-        Ok(())
+        node_runtime::params::check_extrinsics(&self.extrinsics)
     }
 }
 
