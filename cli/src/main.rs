@@ -645,6 +645,11 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // The model commands allocate and free tensor buffers of a few MiB per layer and step: keep
+    // them on malloc's heap instead of a fresh mmap each time (2x faster rollouts measured).
+    if matches!(cli.command, Command::TrainTactile { .. } | Command::Train { .. } | Command::EvalDynamics { .. } | Command::EvalLatents { .. }) {
+        robopack_model::alloc::keep_freed_memory();
+    }
     let result = rt.block_on(async {
         match cli.command {
             // The launcher stops its children and the recorder finishes its bag on a signal:

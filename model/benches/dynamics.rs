@@ -8,7 +8,8 @@
 //!   authors' box-pushing scene the issue quotes: 329 s rollout, 31.7 ms estimator step).
 //! Weights are random (seeded): speed does not depend on their values.
 //! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`, `--whole`
-//! (also one unchunked rollout).
+//! (also one unchunked rollout), `--system-malloc` (glibc's default mmap/trim thresholds instead
+//! of [`robopack_model::alloc::keep_freed_memory`]).
 
 use std::time::Instant;
 
@@ -30,9 +31,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let system_malloc = args.iter().any(|a| a == "--system-malloc");
+    if !system_malloc {
+        robopack_model::alloc::keep_freed_memory();
+    }
+    println!("allocator: {}", if system_malloc { "glibc defaults (--system-malloc)" } else { "freed memory kept (robopack_model::alloc::keep_freed_memory)" });
     tch::set_num_threads(2);
     tch::manual_seed(0);
-    let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
     let whole = args.iter().any(|a| a == "--whole");
     let runs: usize = args.iter().position(|a| a == "--runs").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(3);
