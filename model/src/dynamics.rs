@@ -571,24 +571,45 @@ mod tests {
         assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
     }
 
+    /// Tests that draw from libtorch's global generator hold this while they draw, so that a
+    /// seeded test sees the same numbers whatever runs beside it.
+    fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
+        static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        RNG.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     #[test]
     fn the_folded_propagation_equals_the_literal_one() {
-        let vs = nn::VarStore::new(Device::Cpu);
-        let l = layout();
-        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
-        let (objects, tools, _) = scene(2);
-        // One node far from everything: no incoming edges (the masked bias).
-        tch::no_grad(|| objects.get(0).get(0).copy_(&Tensor::from_slice(&[5.0f32, 5.0, 5.0])));
-        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
-        let x = Tensor::randn([2 * l.nodes(), 22], (Kind::Float, Device::Cpu));
-        for prune in [false, true] {
-            let (plain, folded) = (net.propagate_plain(&x, &graph, &l, prune), net.propagate_with(&x, &graph, &l, prune));
-            assert!(plain.allclose(&folded, 1e-4, 1e-5, false), "prune {prune}: max diff {}", (&plain - &folded).abs().max().double_value(&[]));
+        // The two forms associate the same products differently, so float32 rounding differs:
+        // the bound is relative to the output's scale (a wrong fold is off by O(1) of it).
+        let _rng = torch_rng();
+        let mut worst = 0.0f64;
+        for seed in 0..50 {
+            tch::manual_seed(seed);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let l = layout();
+            let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+            let (objects, tools, _) = scene(2);
+            // One node far from everything: no incoming edges (the masked bias).
+            tch::no_grad(|| objects.get(0).get(0).copy_(&Tensor::from_slice(&[5.0f32, 5.0, 5.0])));
+            let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+            let x = Tensor::randn([2 * l.nodes(), 22], (Kind::Float, Device::Cpu));
+            for prune in [false, true] {
+                let (plain, folded) = (net.propagate_plain(&x, &graph, &l, prune), net.propagate_with(&x, &graph, &l, prune));
+                let scale = plain.abs().max().double_value(&[]);
+                let diff = (&plain - &folded).abs().max().double_value(&[]);
+                worst = worst.max(diff / scale);
+                assert!(scale > 0.1 && diff <= 1e-4 * scale, "seed {seed}, prune {prune}: max diff {diff} at output scale {scale}");
+            }
         }
+        // Over 200 seeds the worst was 8.3e-7 of the scale: the bound leaves 100x for other CPUs.
+        println!("worst relative difference {worst:e}");
     }
 
     #[test]
     fn the_pruned_last_step_gives_the_same_object_states() {
+        let _rng = torch_rng();
+        tch::manual_seed(11);
         let vs = nn::VarStore::new(Device::Cpu);
         let l = layout();
         let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
@@ -604,6 +625,8 @@ mod tests {
 
     #[test]
     fn the_split_first_layer_equals_a_layer_on_the_concatenated_input() {
+        let _rng = torch_rng();
+        tch::manual_seed(12);
         let vs = nn::VarStore::new(Device::Cpu);
         let m = SplitMlp::new(&vs.root(), &[4, 6], 8, 3, 3, Activation::Relu);
         let (a, b) = (Tensor::randn([5, 4], (Kind::Float, Device::Cpu)), Tensor::randn([5, 6], (Kind::Float, Device::Cpu)));
@@ -616,6 +639,8 @@ mod tests {
 
     #[test]
     fn rollout_matches_repeated_steps_and_shares_one_state() {
+        let _rng = torch_rng();
+        tch::manual_seed(13);
         let vs = nn::VarStore::new(Device::Cpu);
         let pred = Predictor::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
         let (objects, tools_prev, _) = scene(1);
