@@ -227,11 +227,7 @@ impl GraphNet {
             return self.propagate_plain(x, graph, layout, prune_last);
         }
         let kind = self.kind();
-        let x = x.to_kind(kind);
-        let code = self.node_encoder.forward(&x);
-        let edge_first = self.edge_encoder.part(0, &graph.features.to_kind(kind))
-            + self.edge_encoder.part(1, &code).index_select(0, &graph.receivers)
-            + self.edge_encoder.part(2, &code).index_select(0, &graph.senders);
+        let (code, edge_first) = self.encode(x, graph);
         let (w_edge, b_edge) = self.edge_encoder.fold_last_into(&self.effect.first[0]);
         let edge_part = self.edge_encoder.finish_hidden(edge_first).linear(&w_edge, Some(&b_edge));
         let (w_eff, b_eff) = self.effect.fold_last_into(&self.node_update.first[1]);
@@ -255,14 +251,21 @@ impl GraphNet {
         h
     }
 
-    /// The literal propagation: per-edge effects, their mean, the node propagator.
-    fn propagate_plain(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+    /// The node codes and the edge encoder's first layer (split: each node's part once per node,
+    /// gathered per edge), shared by both forms of the propagation.
+    fn encode(&self, x: &Tensor, graph: &Graph) -> (Tensor, Tensor) {
         let kind = self.kind();
-        let x = x.to_kind(kind);
-        let code = self.node_encoder.forward(&x);
+        let code = self.node_encoder.forward(&x.to_kind(kind));
         let edge_first = self.edge_encoder.part(0, &graph.features.to_kind(kind))
             + self.edge_encoder.part(1, &code).index_select(0, &graph.receivers)
             + self.edge_encoder.part(2, &code).index_select(0, &graph.senders);
+        (code, edge_first)
+    }
+
+    /// The literal propagation: per-edge effects, their mean, the node propagator.
+    fn propagate_plain(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+        let kind = self.kind();
+        let (code, edge_first) = self.encode(x, graph);
         let edge_code = self.edge_encoder.finish(edge_first);
         let edge_part = self.effect.part(0, &edge_code);
         let mut h = code.shallow_clone();

@@ -268,6 +268,15 @@ pub fn check_non_negative(fields: &[(&str, f64)]) -> Result<(), String> {
     }
 }
 
+/// Checks for `NodeConfig::validate`: a source is waited for (`max_wait_s`) before it can be
+/// declared stopped (`stale_after_s`), so the second must not be shorter.
+pub fn check_stale_after(stale_after_s: f64, max_wait_s: f64) -> Result<(), String> {
+    if stale_after_s < max_wait_s {
+        return Err(format!("stale_after_s ({stale_after_s}) must be >= max_wait_s ({max_wait_s})"));
+    }
+    Ok(())
+}
+
 /// Checks for `NodeConfig::validate`: a map of frame -> `[x, y, z, qx, qy, qz, qw]` extrinsics,
 /// each 7 finite numbers with a unit quaternion; the error names `extrinsics.<frame>`.
 pub fn check_extrinsics(extrinsics: &std::collections::BTreeMap<String, Vec<f64>>) -> Result<(), String> {

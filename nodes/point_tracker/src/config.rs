@@ -92,9 +92,7 @@ impl NodeConfig for PointTrackerConfig {
             ("stale_after_s", self.stale_after_s),
             ("status_period_s", self.status_period_s),
         ])?;
-        if self.stale_after_s < self.max_wait_s {
-            return Err(format!("stale_after_s ({}) must be >= max_wait_s ({})", self.stale_after_s, self.max_wait_s));
-        }
+        node_runtime::params::check_stale_after(self.stale_after_s, self.max_wait_s)?;
         node_runtime::params::check_extrinsics(&self.extrinsics)
     }
 }

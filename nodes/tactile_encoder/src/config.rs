@@ -97,9 +97,7 @@ impl NodeConfig for TactileEncoderConfig {
         if !(self.fallback_depth_m.is_finite() && self.fallback_depth_m > 0.0) {
             return Err(format!("fallback_depth_m must be > 0, got {}", self.fallback_depth_m));
         }
-        if self.stale_after_s < self.max_wait_s {
-            return Err(format!("stale_after_s ({}) must be >= max_wait_s ({})", self.stale_after_s, self.max_wait_s));
-        }
+        node_runtime::params::check_stale_after(self.stale_after_s, self.max_wait_s)?;
         node_runtime::params::check_extrinsics(&self.extrinsics)
     }
 }
