@@ -1,13 +1,19 @@
 //! `robopack eval-latents --ckpt STEM --bags DIR... -o DIR`: what the physics vectors know (paper
 //! figure 7). The estimator runs along each held-out episode from its first observed particles,
 //! with touch only, recording `xi_t`; at every `--every`-th step a linear classifier of the
-//! scenario (box type) is fitted on `xi_t` and scored by leave-one-episode-out cross-validation.
+//! scenario (box type) is fitted on `xi_t` and scored by stratified k-fold cross-validation over
+//! episodes (k = 5, or fewer when a scenario has fewer episodes). The chance level is measured:
+//! the same probe with the labels shuffled (200 seeded permutations per step; mean and 95th
+//! percentile). The probe is also fitted on `xi_t - xi_0`, what the estimator added to the random
+//! start `xi_0 ~ N(0, 0.1^2)`, and the mean size of that change is reported, so a physics update
+//! that stays small beside the random start shows as such.
 //! Writes the accuracy-vs-steps curve and 2-D PCA scatter plots of `xi_t` at a few steps as PNG,
-//! and the accuracies as CSV.
+//! and the numbers as CSV.
 //!
 //! The classifier is linear discriminant analysis (class means and a pooled, ridge-regularised
-//! covariance) on features standardised with the training fold's statistics: linear, closed-form
-//! and seeded by nothing.
+//! covariance) on features standardised with the training folds' statistics: linear and
+//! closed-form. (Leave-one-out scoring, used before, sits below chance on uninformative features
+//! with few episodes per class: removing a sample pulls its class mean away from it.)
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -32,31 +38,57 @@ pub struct LatentArgs {
     pub threads: i32,
 }
 
+/// The probe at one step of the episodes.
+pub struct ProbeRow {
+    pub step: usize,
+    /// Cross-validated accuracy on `xi_t` (what the predictor is conditioned on).
+    pub accuracy: f64,
+    /// The same on `xi_t - xi_0`: what the estimator added to the random start.
+    pub accuracy_change: f64,
+    /// The same on the top LSTM layer's hidden state (the estimator's memory, 150-D): a
+    /// diagnostic of whether the memory knows what the physics vector does not.
+    pub accuracy_memory: f64,
+    /// The same on the running mean of the tactile codes (model-free: is the information in the
+    /// touch at all?).
+    pub accuracy_touch: f64,
+    /// Mean and 95th percentile of the probe on `xi_t` with shuffled labels.
+    pub shuffled_mean: f64,
+    pub shuffled_p95: f64,
+    /// Mean over episodes of `|xi_t - xi_0|` and of `|xi_t|`.
+    pub change_norm: f64,
+    pub norm: f64,
+}
+
 pub struct LatentReport {
-    /// (step, accuracy).
-    pub accuracy: Vec<(usize, f64)>,
-    pub chance: f64,
+    pub rows: Vec<ProbeRow>,
+    /// Share of the largest class.
+    pub majority: f64,
+    pub folds: usize,
     pub classes: Vec<String>,
     pub episodes: usize,
     pub files: Vec<PathBuf>,
 }
 
-/// Leave-one-out accuracy of linear discriminant analysis (class means, a pooled covariance
-/// with `ridge` added to its diagonal, on features standardised with the training fold).
-pub fn loo_accuracy(x: &[Vec<f64>], y: &[usize], classes: usize, ridge: f64) -> f64 {
-    let n = x.len();
-    let d = x.first().map_or(0, |r| r.len());
-    let mut correct = 0;
-    for held in 0..n {
-        let train: Vec<usize> = (0..n).filter(|&i| i != held).collect();
-        let mean: Vec<f64> = (0..d).map(|k| train.iter().map(|&i| x[i][k]).sum::<f64>() / train.len() as f64).collect();
-        let std: Vec<f64> = (0..d)
-            .map(|k| (train.iter().map(|&i| (x[i][k] - mean[k]).powi(2)).sum::<f64>() / train.len() as f64).sqrt().max(1e-9))
-            .collect();
+/// Linear discriminant analysis fitted on some rows: class means and a pooled covariance with
+/// `ridge` on its diagonal, on features standardised with those rows' mean and deviation.
+struct Lda {
+    mean: Vec<f64>,
+    std: Vec<f64>,
+    /// Per class: `inv * centroid`, `-centroid . inv * centroid / 2 + ln prior`; `None` for a class
+    /// absent from the rows.
+    classes: Vec<Option<(nalgebra::DVector<f64>, f64)>>,
+}
+
+impl Lda {
+    fn fit(x: &[Vec<f64>], y: &[usize], rows: &[usize], classes: usize, ridge: f64) -> Option<Lda> {
+        let d = x.first().map_or(0, |r| r.len());
+        let n = rows.len() as f64;
+        let mean: Vec<f64> = (0..d).map(|k| rows.iter().map(|&i| x[i][k]).sum::<f64>() / n).collect();
+        let std: Vec<f64> = (0..d).map(|k| (rows.iter().map(|&i| (x[i][k] - mean[k]).powi(2)).sum::<f64>() / n).sqrt().max(1e-9)).collect();
         let feat = |i: usize| nalgebra::DVector::from_fn(d, |k, _| (x[i][k] - mean[k]) / std[k]);
         let mut centroids = vec![nalgebra::DVector::zeros(d); classes];
         let mut counts = vec![0usize; classes];
-        for &i in &train {
+        for &i in rows {
             centroids[y[i]] += feat(i);
             counts[y[i]] += 1;
         }
@@ -66,25 +98,82 @@ pub fn loo_accuracy(x: &[Vec<f64>], y: &[usize], classes: usize, ridge: f64) -> 
             }
         }
         let mut cov = DMatrix::<f64>::identity(d, d) * ridge;
-        for &i in &train {
+        for &i in rows {
             let r = feat(i) - &centroids[y[i]];
-            cov += &r * r.transpose() / train.len() as f64;
+            cov += &r * r.transpose() / n;
         }
-        let Some(inv) = cov.try_inverse() else { continue };
-        let f = feat(held);
-        let score = |c: usize| {
-            if counts[c] == 0 {
-                return f64::NEG_INFINITY;
-            }
-            let w = &inv * &centroids[c];
-            f.dot(&w) - 0.5 * centroids[c].dot(&w) + (counts[c] as f64 / train.len() as f64).ln()
-        };
-        let guess = (0..classes).max_by(|&i, &j| score(i).total_cmp(&score(j))).unwrap_or(0);
-        if guess == y[held] {
-            correct += 1;
-        }
+        let inv = cov.try_inverse()?;
+        let classes = (0..classes)
+            .map(|c| {
+                (counts[c] > 0).then(|| {
+                    let w = &inv * &centroids[c];
+                    let b = -0.5 * centroids[c].dot(&w) + (counts[c] as f64 / n).ln();
+                    (w, b)
+                })
+            })
+            .collect();
+        Some(Lda { mean, std, classes })
     }
-    correct as f64 / n.max(1) as f64
+
+    fn predict(&self, row: &[f64]) -> usize {
+        let f = nalgebra::DVector::from_fn(row.len(), |k, _| (row[k] - self.mean[k]) / self.std[k]);
+        let score = |c: usize| self.classes[c].as_ref().map_or(f64::NEG_INFINITY, |(w, b)| f.dot(w) + b);
+        (0..self.classes.len()).max_by(|&i, &j| score(i).total_cmp(&score(j))).unwrap_or(0)
+    }
+}
+
+/// Stratified fold of each sample: within each class, the samples in order go to folds
+/// 0, 1, .., k-1, 0, .. so every fold holds each class in (nearly) equal share.
+pub fn stratified_folds(y: &[usize], k: usize) -> Vec<usize> {
+    let mut seen: BTreeMap<usize, usize> = BTreeMap::new();
+    y.iter()
+        .map(|&c| {
+            let n = seen.entry(c).or_default();
+            *n += 1;
+            (*n - 1) % k.max(1)
+        })
+        .collect()
+}
+
+/// Cross-validated accuracy of [`Lda`]: each fold is predicted by the classifier fitted on the
+/// others.
+pub fn cv_accuracy(x: &[Vec<f64>], y: &[usize], classes: usize, folds: &[usize], ridge: f64) -> f64 {
+    let k = folds.iter().copied().max().map_or(0, |m| m + 1);
+    let mut correct = 0;
+    for fold in 0..k {
+        let train: Vec<usize> = (0..x.len()).filter(|&i| folds[i] != fold).collect();
+        let Some(lda) = Lda::fit(x, y, &train, classes, ridge) else { continue };
+        correct += (0..x.len()).filter(|&i| folds[i] == fold && lda.predict(&x[i]) == y[i]).count();
+    }
+    correct as f64 / x.len().max(1) as f64
+}
+
+/// The probe's chance level measured, not assumed: the same cross-validated probe on the same
+/// features with the labels shuffled (`shuffles` seeded permutations). Returns the mean and the
+/// 95th percentile of the shuffled accuracies.
+pub fn shuffled_chance(x: &[Vec<f64>], y: &[usize], classes: usize, k: usize, ridge: f64, shuffles: usize, seed: u64) -> (f64, f64) {
+    let mut state = seed;
+    let mut next = move || {
+        // splitmix64
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let mut accs: Vec<f64> = (0..shuffles)
+        .map(|_| {
+            let mut perm = y.to_vec();
+            for i in (1..perm.len()).rev() {
+                perm.swap(i, (next() % (i as u64 + 1)) as usize);
+            }
+            cv_accuracy(x, &perm, classes, &stratified_folds(&perm, k), ridge)
+        })
+        .collect();
+    accs.sort_by(f64::total_cmp);
+    let mean = accs.iter().sum::<f64>() / accs.len().max(1) as f64;
+    let p95 = accs.get(((accs.len() as f64 * 0.95) as usize).min(accs.len().saturating_sub(1))).copied().unwrap_or(0.0);
+    (mean, p95)
 }
 
 /// The first two principal components of the rows.
@@ -104,6 +193,11 @@ fn pca2(x: &[Vec<f64>]) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// Ridge on the standardised features' pooled covariance.
+const RIDGE: f64 = 1.0;
+/// Label shuffles per step for the measured chance level.
+const SHUFFLES: usize = 200;
+
 pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     tch::set_num_threads(args.threads);
     let (model, meta) = training::load(&args.checkpoint, Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
@@ -116,6 +210,11 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     let labels: Vec<usize> = long.iter().map(|e| classes.iter().position(|c| *c == e.scenario).unwrap_or(0)).collect();
     // xi_t per episode, t = 0..=steps.
     let mut latents: Vec<Vec<Vec<f64>>> = Vec::new();
+    // The top LSTM layer's hidden state per step (the estimator's memory), for the diagnostic probe.
+    let mut memories: Vec<Vec<Vec<f64>>> = Vec::new();
+    // A model-free reference: the running mean over steps 1..=t of the tactile codes and of their
+    // magnitudes, averaged over the bubble points (10-D). What a linear probe gets from touch alone.
+    let mut touch_means: Vec<Vec<Vec<f64>>> = Vec::new();
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
         let l = meta.layout;
@@ -132,39 +231,79 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let physics0 = sample_physics0(1, l.objects, meta.dynamics.physics_dim, meta.dynamics.physics_init_std, 9_000_000 + i as u64, Device::Cpu);
         let mut state = model.estimator.initial_state(&to(&ep.steps[0].objects, l.object_nodes()), &physics0);
         let mut xs = vec![Vec::<f64>::try_from(physics0.reshape([-1]).to_kind(tch::Kind::Double)).unwrap_or_default()];
+        let top = |st: &robopack_model::dynamics::EstimatorState| Vec::<f64>::try_from(st.lstm.h().get(meta.dynamics.lstm_layers - 1).reshape([-1]).to_kind(tch::Kind::Double)).unwrap_or_default();
+        let mut hs = vec![top(&state)];
         tch::no_grad(|| {
             for s in 1..=args.steps {
                 let (tp, tn) = (to(&ep.steps[s - 1].tools, l.tool_nodes()), to(&ep.steps[s].tools, l.tool_nodes()));
                 let (cp, cn) = (codes(s - 1), codes(s));
                 state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
                 xs.push(Vec::<f64>::try_from(state.physics.reshape([-1]).to_kind(tch::Kind::Double)).unwrap_or_default());
+                hs.push(top(&state));
             }
         });
+        let mut sums = vec![0.0f64; 10];
+        let mut tm = vec![sums.clone()];
+        for s in 1..=args.steps {
+            let codes = &ep.steps[s].codes;
+            for c in codes {
+                for k in 0..5 {
+                    sums[k] += c[k] as f64 / codes.len().max(1) as f64;
+                    sums[5 + k] += (c[k] as f64).abs() / codes.len().max(1) as f64;
+                }
+            }
+            tm.push(sums.iter().map(|v| v / s as f64).collect());
+        }
+        touch_means.push(tm);
         latents.push(xs);
+        memories.push(hs);
     }
     eprintln!();
     std::fs::create_dir_all(&args.output).map_err(|e| CliError::Usage(format!("{}: {e}", args.output.display())))?;
-    let mut accuracy = Vec::new();
+    let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+    for &y in &labels {
+        *counts.entry(y).or_default() += 1;
+    }
+    let majority = counts.values().copied().max().unwrap_or(0) as f64 / labels.len() as f64;
+    let smallest = counts.values().copied().min().unwrap_or(0);
+    if smallest < 2 {
+        return Err(CliError::Usage(format!("every scenario needs at least 2 episodes longer than --steps {} for cross-validation; the smallest has {smallest}", args.steps)));
+    }
+    let folds = smallest.min(5);
+    let fold_of = stratified_folds(&labels, folds);
+    let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let mut rows = Vec::new();
     let mut t = 0;
     while t <= args.steps {
         let x: Vec<Vec<f64>> = latents.iter().map(|e| e[t].clone()).collect();
-        accuracy.push((t, loo_accuracy(&x, &labels, classes.len(), 1.0)));
+        let change: Vec<Vec<f64>> = latents.iter().map(|e| e[t].iter().zip(&e[0]).map(|(a, b)| a - b).collect()).collect();
+        let (shuffled_mean, shuffled_p95) = shuffled_chance(&x, &labels, classes.len(), folds, RIDGE, SHUFFLES, 77 + t as u64);
+        rows.push(ProbeRow {
+            step: t,
+            accuracy: cv_accuracy(&x, &labels, classes.len(), &fold_of, RIDGE),
+            accuracy_memory: if t == 0 { shuffled_mean } else { cv_accuracy(&memories.iter().map(|e| e[t].clone()).collect::<Vec<_>>(), &labels, classes.len(), &fold_of, RIDGE) },
+            accuracy_touch: if t == 0 { shuffled_mean } else { cv_accuracy(&touch_means.iter().map(|e| e[t].clone()).collect::<Vec<_>>(), &labels, classes.len(), &fold_of, RIDGE) },
+            accuracy_change: if t == 0 { shuffled_mean } else { cv_accuracy(&change, &labels, classes.len(), &fold_of, RIDGE) },
+            shuffled_mean,
+            shuffled_p95,
+            change_norm: change.iter().map(|c| norm(c)).sum::<f64>() / change.len() as f64,
+            norm: x.iter().map(|c| norm(c)).sum::<f64>() / x.len() as f64,
+        });
         t += args.every.max(1);
     }
-    let chance = {
-        let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
-        for &y in &labels {
-            *counts.entry(y).or_default() += 1;
-        }
-        counts.values().copied().max().unwrap_or(0) as f64 / labels.len() as f64
-    };
+    let chance = rows.iter().map(|r| r.shuffled_mean).sum::<f64>() / rows.len().max(1) as f64;
     let mut files = Vec::new();
     let curve = args.output.join("latent_probe_accuracy.png");
-    let acc: Vec<f64> = accuracy.iter().map(|a| a.1).collect();
-    line_plot_png(&curve, &[Series { values: &acc, colour: [30, 90, 200] }], 0.0, 1.0, Some(chance), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
+    let acc: Vec<f64> = rows.iter().map(|r| r.accuracy).collect();
+    let acc_change: Vec<f64> = rows.iter().map(|r| r.accuracy_change).collect();
+    let p95: Vec<f64> = rows.iter().map(|r| r.shuffled_p95).collect();
+    let series = [Series { values: &acc, colour: [30, 90, 200] }, Series { values: &acc_change, colour: [44, 160, 44] }, Series { values: &p95, colour: [170, 170, 170] }];
+    line_plot_png(&curve, &series, 0.0, 1.0, Some(chance), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
-    let text: String = std::iter::once("step,accuracy\n".to_string()).chain(accuracy.iter().map(|(s, a)| format!("{s},{a:.4}\n"))).collect();
+    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,shuffled_mean,shuffled_p95,change_norm,norm\n".to_string())
+        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm)))
+        .collect();
     std::fs::write(&csv, text).map_err(|e| CliError::Usage(format!("{}: {e}", csv.display())))?;
     files.push(csv);
     let colours = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189]];
@@ -178,27 +317,56 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         scatter_png(&path, &pts, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
         files.push(path);
     }
-    Ok(LatentReport { accuracy, chance, classes, episodes: long.len(), files })
+    Ok(LatentReport { rows, majority, folds, classes, episodes: long.len(), files })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_probe_separates_separable_classes_and_not_noise() {
-        // Three classes at distinct means in 2-D, five samples each: leave-one-out gets them all.
+    /// Three classes at distinct means in 2-D, `per_class` samples each, and 16-D noise features
+    /// of the same labels.
+    fn separable_and_noise(per_class: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<usize>) {
         let mut x = Vec::new();
+        let mut noise = Vec::new();
         let mut y = Vec::new();
+        let mut state = 12345u64;
+        let mut uniform = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
         for c in 0..3usize {
-            for k in 0..5 {
+            for k in 0..per_class {
                 x.push(vec![c as f64 * 3.0 + 0.1 * k as f64, -(c as f64) + 0.05 * k as f64]);
+                noise.push((0..16).map(|_| uniform()).collect());
                 y.push(c);
             }
         }
-        assert_eq!(loo_accuracy(&x, &y, 3, 1e-3), 1.0);
-        // Identical features for every sample: nothing to learn, accuracy at most chance-like.
-        let same = vec![vec![1.0, 2.0]; 15];
-        assert!(loo_accuracy(&same, &y, 3, 1e-3) <= 0.34);
+        (x, noise, y)
+    }
+
+    #[test]
+    fn folds_are_stratified() {
+        let y = [0, 0, 0, 1, 1, 1, 2, 2, 2, 0];
+        assert_eq!(stratified_folds(&y, 3), vec![0, 1, 2, 0, 1, 2, 0, 1, 2, 0]);
+    }
+
+    #[test]
+    fn the_probe_separates_separable_classes_and_not_noise() {
+        let (x, noise, y) = separable_and_noise(10);
+        let folds = stratified_folds(&y, 5);
+        assert_eq!(cv_accuracy(&x, &y, 3, &folds, 1e-3), 1.0);
+        // Separable features: shuffled labels score far below the true ones.
+        let (mean, p95) = shuffled_chance(&x, &y, 3, 5, 1e-3, 100, 1);
+        assert!(mean < 0.55 && p95 < 0.7, "shuffled {mean} / {p95}");
+        // Noise features: the true labels score like shuffled ones (about 1/3), not above their
+        // 95th percentile by much.
+        let acc = cv_accuracy(&noise, &y, 3, &folds, 1.0);
+        let (mean, p95) = shuffled_chance(&noise, &y, 3, 5, 1.0, 100, 2);
+        assert!((0.2..0.5).contains(&mean), "shuffled mean {mean}");
+        assert!(acc < p95 + 0.15, "noise scored {acc}, shuffled p95 {p95}");
+        // Identical features for every sample: nothing to learn.
+        let same = vec![vec![1.0, 2.0]; 30];
+        assert!(cv_accuracy(&same, &y, 3, &folds, 1e-3) <= 0.34);
     }
 }

@@ -571,9 +571,16 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
             let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads })?;
-            println!("linear probe of the physics latents over {} episodes, classes {:?} (chance {:.2}):", r.episodes, r.classes, r.chance);
-            for (s, a) in &r.accuracy {
-                println!("  step {s:>4}: accuracy {a:.2}");
+            println!(
+                "linear probe of the physics latents over {} episodes, classes {:?}, {}-fold cross-validation (largest class {:.2}):",
+                r.episodes, r.classes, r.folds, r.majority
+            );
+            println!("  step  accuracy(xi)  accuracy(xi-xi0)  accuracy(LSTM h)  accuracy(touch mean)  shuffled mean/p95  |xi-xi0|  |xi|");
+            for p in &r.rows {
+                println!(
+                    "  {:>4}  {:>12.2}  {:>16.2}  {:>15.2}  {:>19.2}  {:>10.2} / {:.2}  {:>8.4}  {:.4}",
+                    p.step, p.accuracy, p.accuracy_change, p.accuracy_memory, p.accuracy_touch, p.shuffled_mean, p.shuffled_p95, p.change_norm, p.norm
+                );
             }
             for f in &r.files {
                 println!("wrote {}", f.display());

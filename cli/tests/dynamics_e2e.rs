@@ -1,7 +1,8 @@
 //! `robopack train`, `eval-dynamics` and `eval-latents` end to end on the committed box-pushing
 //! bags (ground-truth particles at 5 Hz, ~37 steps per episode), with a tiny network so it runs
 //! in seconds: checkpoints with config and history, resuming, the loss curve, the markdown
-//! table with both models, and the latent-probe outputs.
+//! table with both models and their paired differences, and the latent-probe outputs (on eight
+//! short collected episodes: the probe cross-validates over episodes).
 
 use std::path::Path;
 use std::process::Command;
@@ -54,16 +55,38 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(ok, "{stdout}\n{stderr}");
     let md = std::fs::read_to_string(&table).unwrap();
     // Four box configurations + "all", for each model and the static reference.
-    assert_eq!(md.lines().filter(|l| l.starts_with("| box_") || l.starts_with("| all")).count(), 15, "{md}");
+    // ... and the paired differences of the ablation against RoboPack (four boxes + "all").
+    assert_eq!(md.lines().filter(|l| l.starts_with("| box_") || l.starts_with("| all")).count(), 15 + 5, "{md}");
+    assert!(md.contains("Paired differences over the same windows"), "{md}");
     assert!(md.contains("static (nothing moves)"), "{md}");
     assert!(md.contains("(no tactile)") && md.contains("(RoboPack)"), "{md}");
 
+    // The probe cross-validates over episodes: it needs at least two per box, so two short
+    // episodes of each are collected (the committed bags hold one per box).
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--steps", "10", "-o", "/tmp/unused_probe", "--threads", "1"]);
+    assert!(!ok && stderr.contains("at least 2 episodes"), "{stdout}\n{stderr}");
+    let probe_bags = dir.join("probe_bags").display().to_string();
+    let (ok, stdout, stderr) = robopack(&["collect", "--episodes", "8", "--pushes", "2", "--camera-rate-hz", "1", "--ground-truth-rate-hz", "5", "--seed", "40", "-o", &probe_bags]);
+    assert!(ok, "{stdout}\n{stderr}");
     let probe = dir.join("probe");
     let probe_s = probe.display().to_string();
-    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0,20", "-o", &probe_s, "--threads", "1"]);
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0,10", "-o", &probe_s, "--threads", "1"]);
     assert!(ok, "{stdout}\n{stderr}");
-    assert!(stdout.contains("step    0: accuracy") && stdout.contains("step   20: accuracy"), "{stdout}");
-    for f in ["latent_probe_accuracy.png", "latent_probe_accuracy.csv", "latent_pca_step000.png", "latent_pca_step020.png"] {
+    assert!(stdout.contains("over 8 episodes") && stdout.contains("2-fold cross-validation"), "{stdout}");
+    let csv = std::fs::read_to_string(probe.join("latent_probe_accuracy.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [0.0, 5.0, 10.0], "{csv}");
+    // Columns: step, accuracy on xi / xi - xi0 / LSTM memory / touch mean, shuffled mean, shuffled
+    // p95, |xi - xi0|, |xi|.
+    let share_of_8 = |a: f64| (a * 8.0 - (a * 8.0).round()).abs() < 1e-3;
+    for r in &rows {
+        assert!(r[1..7].iter().all(|a| (0.0..=1.0).contains(a)), "{csv}");
+        assert!(share_of_8(r[1]) && share_of_8(r[6]), "{csv}");
+    }
+    // The physics vector starts at xi_0 (no change) and the estimator moves it.
+    assert_eq!(rows[0][7], 0.0, "{csv}");
+    assert!(rows[2][7] > 0.0 && rows[0][8] > 0.0, "{csv}");
+    for f in ["latent_probe_accuracy.png", "latent_pca_step000.png", "latent_pca_step010.png"] {
         assert!(Path::new(&probe).join(f).is_file(), "missing {f}");
     }
     // A bad task is a usage error.

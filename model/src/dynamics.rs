@@ -451,9 +451,18 @@ impl Estimator {
 }
 
 /// `xi_0 ~ N(0, std^2)` of `[B, O, D]`, from a seeded generator owned by the call (not libtorch's
-/// global one), so a seed gives the same vectors in any thread.
+/// global one), so a seed gives the same vectors in any thread. Callers use consecutive seeds
+/// (one per window or episode): the seed is mixed by splitmix64 before it starts the xorshift
+/// stream, whose first outputs for seeds that differ in a few low bits are otherwise strongly
+/// related (unmixed, the first component over seeds 9,000,000.. had a deviation of 0.039 for
+/// 0.1 and consecutive vectors a mean cosine of -0.10).
 pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Device) -> Tensor {
-    let mut s = seed ^ 0x9e37_79b9_7f4a_7c15;
+    let mut s = {
+        let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        (z ^ (z >> 31)) | 1
+    };
     let mut uniform = || {
         s ^= s << 13;
         s ^= s >> 7;
@@ -548,6 +557,26 @@ mod tests {
         let tools_prev = Tensor::from_slice(&tools).view([1, 40, 3]).repeat([b, 1, 1]);
         let tools_now = &tools_prev + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
         (objects, tools_prev, tools_now)
+    }
+
+    #[test]
+    fn physics0_of_consecutive_seeds_are_independent_draws() {
+        // Over 500 consecutive seeds each component has the asked deviation (0.1, within the
+        // sampling error of ~0.003 x 3) and consecutive vectors are unrelated (the mean cosine of
+        // 500 independent pairs in 16-D has a deviation of 0.25 / sqrt(500) = 0.011).
+        let draws: Vec<Vec<f32>> = (0..501u64).map(|k| Vec::try_from(sample_physics0(1, 1, 16, 0.1, 9_000_000 + k, Device::Cpu).reshape([-1])).unwrap()).collect();
+        for c in 0..16 {
+            let v: Vec<f64> = draws.iter().map(|d| d[c] as f64).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+            assert!((0.09..0.11).contains(&sd) && mean.abs() < 0.015, "component {c}: mean {mean}, deviation {sd}");
+        }
+        let cos = |a: &[f32], b: &[f32]| {
+            let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+            (dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt())) as f64
+        };
+        let mean_cos = (0..500).map(|k| cos(&draws[k], &draws[k + 1])).sum::<f64>() / 500.0;
+        assert!(mean_cos.abs() < 0.04, "mean cosine of consecutive seeds' vectors {mean_cos}");
     }
 
     #[test]
