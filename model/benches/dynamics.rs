@@ -7,7 +7,8 @@
 //! - "authors' scale": 2 objects + 2 tools x 20 = 80 nodes with 3892 edges (about the 3750 of the
 //!   authors' box-pushing scene the issue quotes: 329 s rollout, 31.7 ms estimator step).
 //! Weights are random (seeded): speed does not depend on their values.
-//! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`, `--whole`
+//! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`,
+//! `--checkpoint STEM` (trained weights and their task's scene instead), `--whole`
 //! (also one unchunked rollout), `--system-malloc` (glibc's default mmap/trim thresholds instead
 //! of [`robopack_model::alloc::keep_freed_memory`]).
 
@@ -43,27 +44,48 @@ fn main() {
     let whole = args.iter().any(|a| a == "--whole");
     let runs: usize = args.iter().position(|a| a == "--runs").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(3);
     let only: Option<String> = args.iter().position(|a| a == "--scene").and_then(|i| args.get(i + 1)).cloned();
-    let scenes = [
-        ("ours (box pushing: 1 box + 2 bubbles)", SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
-        ("authors' scale (2 objects + 2 tools)", SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
+    // `--checkpoint STEM`: trained weights and their scene instead of the two random-weight scenes,
+    // to measure the bfloat16 difference where it matters (the planner runs trained weights).
+    let checkpoint: Option<std::path::PathBuf> = args.iter().position(|a| a == "--checkpoint").and_then(|i| args.get(i + 1)).map(Into::into);
+    let mut scenes = vec![
+        ("ours (box pushing: 1 box + 2 bubbles)".to_string(), SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
+        ("authors' scale (2 objects + 2 tools)".to_string(), SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
     ];
+    let trained = checkpoint.as_ref().map(|stem| robopack_model::training::load(stem, Device::Cpu).unwrap_or_else(|e| panic!("--checkpoint {}: {e}", stem.display())));
+    if let Some((_, meta)) = &trained {
+        // The objects in a row 10 cm apart in front of the bubbles (one box, or the tray's six).
+        let centres = (0..meta.layout.objects).map(|o| (0.50f32, 0.10 * (o as f32 - (meta.layout.objects - 1) as f32 / 2.0))).collect();
+        scenes = vec![(format!("trained {} ({} objects + {} tools)", checkpoint.as_ref().unwrap().display(), meta.layout.objects, meta.layout.tools), meta.layout, centres, 0.08)];
+    }
     for (name, layout, centres, size) in scenes {
         if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
             continue;
         }
-        let vs = nn::VarStore::new(Device::Cpu);
-        let cfg = DynamicsConfig::default();
-        let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
-        let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
-        // Untrained heads start at zero (no motion); give them weights so the rollouts move and
-        // the bfloat16 comparison means something.
-        tch::no_grad(|| {
-            for (name, mut v) in vs.variables() {
-                if name.contains("head") {
-                    let _ = v.uniform_(-0.05, 0.05);
-                }
+        let (vs, cfg, est, pred) = match &trained {
+            Some((model, meta)) => {
+                let mut vs = nn::VarStore::new(Device::Cpu);
+                let est = Estimator::new(&(vs.root() / "estimator"), &meta.dynamics, layout).unwrap();
+                let pred = Predictor::new(&(vs.root() / "predictor"), &meta.dynamics, layout).unwrap();
+                vs.copy(&model.vs).unwrap();
+                (vs, meta.dynamics.clone(), est, pred)
             }
-        });
+            None => {
+                let vs = nn::VarStore::new(Device::Cpu);
+                let cfg = DynamicsConfig::default();
+                let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
+                let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
+                // Untrained heads start at zero (no motion); give them weights so the rollouts
+                // move and the bfloat16 comparison means something.
+                tch::no_grad(|| {
+                    for (name, mut v) in vs.variables() {
+                        if name.contains("head") {
+                            let _ = v.uniform_(-0.05, 0.05);
+                        }
+                    }
+                });
+                (vs, cfg, est, pred)
+            }
+        };
         let objects = Tensor::from_slice(&cluster(&centres, size)).view([1, layout.object_nodes(), 3]);
         let tools = Tensor::from_slice(&cluster(&[(0.40, 0.02), (0.40, -0.02)], 0.04)).view([1, layout.tool_nodes(), 3]);
         let edges = radius_graph(&Tensor::cat(&[&objects, &tools], 1), cfg.radius_m).num_edges();
@@ -122,11 +144,15 @@ fn main() {
         }
         let diff = (out16.unwrap() - &reference).abs();
         println!(
-            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 after {h} steps: max {:.3} mm, mean {:.4} mm (random weights)",
+            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 after {h} steps: max {:.3} mm, mean {:.4} mm ({})",
             median(roll16.clone()),
             median(roll_s.clone()) / median(roll16.clone()),
             diff.max().double_value(&[]) * 1e3,
-            diff.mean(Kind::Float).double_value(&[]) * 1e3
+            diff.mean(Kind::Float).double_value(&[]) * 1e3,
+            if trained.is_some() { "trained weights" } else { "random weights" }
         );
+        // The motion the rollout predicts, for scale.
+        let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, &[-1], false);
+        println!("  predicted motion after {h} steps (float32): mean {:.2} mm, max {:.2} mm", moved.mean(Kind::Float).double_value(&[]) * 1e3, moved.max().double_value(&[]) * 1e3);
     }
 }
