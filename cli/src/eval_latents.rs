@@ -48,8 +48,8 @@ pub struct ProbeRow {
     /// The same on the top LSTM layer's hidden state (the estimator's memory, 150-D): a
     /// diagnostic of whether the memory knows what the physics vector does not.
     pub accuracy_memory: f64,
-    /// The same on the running mean of the tactile codes (model-free: is the information in the
-    /// touch at all?).
+    /// The same on running statistics of the tactile codes (mean, mean magnitude, peak
+    /// magnitude; model-free: is the information in the touch at all?).
     pub accuracy_touch: f64,
     /// Mean and 95th percentile of the probe on `xi_t` with shuffled labels.
     pub shuffled_mean: f64,
@@ -213,7 +213,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     // The top LSTM layer's hidden state per step (the estimator's memory), for the diagnostic probe.
     let mut memories: Vec<Vec<Vec<f64>>> = Vec::new();
     // A model-free reference: the running mean over steps 1..=t of the tactile codes and of their
-    // magnitudes, averaged over the bubble points (10-D). What a linear probe gets from touch alone.
+    // magnitudes, averaged over the bubble points, and the running peak magnitude over points and
+    // steps (15-D). What a linear probe gets from touch alone.
     let mut touch_means: Vec<Vec<Vec<f64>>> = Vec::new();
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
@@ -243,16 +244,18 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             }
         });
         let mut sums = vec![0.0f64; 10];
-        let mut tm = vec![sums.clone()];
+        let mut peaks = vec![0.0f64; 5];
+        let mut tm = vec![vec![0.0f64; 15]];
         for s in 1..=args.steps {
             let codes = &ep.steps[s].codes;
             for c in codes {
                 for k in 0..5 {
                     sums[k] += c[k] as f64 / codes.len().max(1) as f64;
                     sums[5 + k] += (c[k] as f64).abs() / codes.len().max(1) as f64;
+                    peaks[k] = peaks[k].max((c[k] as f64).abs());
                 }
             }
-            tm.push(sums.iter().map(|v| v / s as f64).collect());
+            tm.push(sums.iter().map(|v| v / s as f64).chain(peaks.iter().copied()).collect());
         }
         touch_means.push(tm);
         latents.push(xs);
