@@ -605,16 +605,11 @@ mod tests {
 
     /// Tests that draw from libtorch's global generator hold this while they draw, so that a
     /// seeded test sees the same numbers whatever runs beside it.
-    fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
-        static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        RNG.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
     #[test]
     fn the_folded_propagation_equals_the_literal_one() {
         // The two forms associate the same products differently, so float32 rounding differs:
         // the bound is relative to the output's scale (a wrong fold is off by O(1) of it).
-        let _rng = torch_rng();
+        let _rng = crate::seeded_torch(0);
         let mut worst = 0.0f64;
         for seed in 0..50 {
             tch::manual_seed(seed);
@@ -640,8 +635,7 @@ mod tests {
 
     #[test]
     fn the_pruned_last_step_gives_the_same_object_states() {
-        let _rng = torch_rng();
-        tch::manual_seed(11);
+        let _rng = crate::seeded_torch(11);
         let vs = nn::VarStore::new(Device::Cpu);
         let l = layout();
         let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
@@ -657,8 +651,7 @@ mod tests {
 
     #[test]
     fn the_split_first_layer_equals_a_layer_on_the_concatenated_input() {
-        let _rng = torch_rng();
-        tch::manual_seed(12);
+        let _rng = crate::seeded_torch(12);
         let vs = nn::VarStore::new(Device::Cpu);
         let m = SplitMlp::new(&vs.root(), &[4, 6], 8, 3, 3, Activation::Relu);
         let (a, b) = (Tensor::randn([5, 4], (Kind::Float, Device::Cpu)), Tensor::randn([5, 6], (Kind::Float, Device::Cpu)));
@@ -671,8 +664,7 @@ mod tests {
 
     #[test]
     fn rollout_matches_repeated_steps_and_shares_one_state() {
-        let _rng = torch_rng();
-        tch::manual_seed(13);
+        let _rng = crate::seeded_torch(13);
         let vs = nn::VarStore::new(Device::Cpu);
         let pred = Predictor::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
         let (objects, tools_prev, _) = scene(1);

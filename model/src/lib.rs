@@ -19,6 +19,18 @@ pub mod mlp;
 pub mod tactile_ae;
 pub mod training;
 
+/// Tests that draw from libtorch's global generator (random initial weights, `randn`) hold this
+/// lock for the whole draw and seed the generator first: the harness runs tests in parallel
+/// threads, and one process-wide generator shared without the lock would make them
+/// nondeterministic.
+#[cfg(test)]
+pub(crate) fn seeded_torch(seed: i64) -> std::sync::MutexGuard<'static, ()> {
+    static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let guard = RNG.lock().unwrap_or_else(|e| e.into_inner());
+    tch::manual_seed(seed);
+    guard
+}
+
 /// Errors of the model crate.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {

@@ -114,6 +114,7 @@ mod tests {
 
     #[test]
     fn shapes_follow_the_config() {
+        let _rng = crate::seeded_torch(31);
         let vs = nn::VarStore::new(Device::Cpu);
         let cfg = MlpConfig { input_dim: 5, hidden_dim: 32, output_dim: 5, layers: 2, ..Default::default() };
         let mlp = Mlp::new(&vs.root(), &cfg).unwrap();

@@ -225,6 +225,7 @@ mod tests {
 
     #[test]
     fn training_reduces_the_reconstruction_error() {
+        let _rng = crate::seeded_torch(21);
         let vs = nn::VarStore::new(Device::Cpu);
         let cfg = TactileAeConfig { learning_rate: 5e-3, ..Default::default() };
         let model = TactileAutoencoder::new(&vs.root(), &cfg).unwrap();
@@ -241,6 +242,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("robopack_ae_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let stem = dir.join("tactile_ae");
+        let _rng = crate::seeded_torch(22);
         let vs = nn::VarStore::new(Device::Cpu);
         let cfg = TactileAeConfig::default();
         let model = TactileAutoencoder::new(&vs.root(), &cfg).unwrap();

@@ -87,6 +87,17 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
 /// Installs the process's logger: `level` is `--log-level` (`debug`, or a filter such as
 /// `info,node_runtime=debug`), else `RUST_LOG`, else `info`. The DDS stack logs at `warn`.
 /// Returns the sink to connect to the node. Calling it twice keeps the first logger.
+/// Colour codes in the console log, as ROS 2's `RCUTILS_COLORIZED_OUTPUT` decides: `1` forces
+/// them, `0` turns them off, unset (or anything else) colours only a terminal, so logs piped to a
+/// file or through `robopack launch` carry no escape codes.
+pub fn colourised(env: Option<&str>, terminal: bool) -> bool {
+    match env {
+        Some("1") => true,
+        Some("0") => false,
+        _ => terminal,
+    }
+}
+
 pub fn init(level: Option<&str>) -> RosoutSink {
     let sink = RosoutSink::default();
     let base = level.map(str::to_string).or_else(|| std::env::var("RUST_LOG").ok()).unwrap_or_else(|| "info".into());
@@ -101,8 +112,21 @@ pub fn init(level: Option<&str>) -> RosoutSink {
     let filter = EnvFilter::try_new(format!("{base},{quiet}")).unwrap_or_else(|_| EnvFilter::new(format!("info,{quiet}")));
     let _ = tracing_subscriber::registry()
         .with(filter)
-        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false))
+        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).with_ansi(colourised(std::env::var("RCUTILS_COLORIZED_OUTPUT").ok().as_deref(), std::io::IsTerminal::is_terminal(&std::io::stderr()))))
         .with(RosoutLayer(sink.clone()))
         .try_init();
     sink
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_follows_rcutils_colorized_output_then_the_terminal() {
+        assert!(colourised(Some("1"), false));
+        assert!(!colourised(Some("0"), true));
+        assert!(colourised(None, true) && !colourised(None, false));
+        assert!(!colourised(Some("yes"), false));
+    }
 }

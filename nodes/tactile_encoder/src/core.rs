@@ -481,14 +481,16 @@ impl<E: SignalEncoder> EncoderCore<E> {
         let b = &mut self.bubbles[i];
         b.waiting_reported = None;
         let reset = b.reset_pending;
-        if b.pixels.is_none() || reset {
-            let pixels = ParticlePixels::choose(&membrane_points(&dv, &k), self.cfg.points_per_bubble, dv.width(), dv.height()).map_err(|e| input_error(&topics.depth, e.to_string()))?;
-            b.pixels = Some(pixels);
-            b.flow_reference = reset.then(|| flow_values_2(flow));
-            b.reset_pending = false;
-            self.notices.push(Notice::Reference { bubble: b.id, stamp: depth.header.stamp, reset });
-        }
-        let pixels = b.pixels.as_ref().expect("chosen above");
+        let pixels: &ParticlePixels = match &b.pixels {
+            Some(chosen) if !reset => chosen,
+            _ => {
+                let chosen = ParticlePixels::choose(&membrane_points(&dv, &k), self.cfg.points_per_bubble, dv.width(), dv.height()).map_err(|e| input_error(&topics.depth, e.to_string()))?;
+                b.flow_reference = reset.then(|| flow_values_2(flow));
+                b.reset_pending = false;
+                self.notices.push(Notice::Reference { bubble: b.id, stamp: depth.header.stamp, reset });
+                b.pixels.insert(chosen)
+            }
+        };
         let signals = match &b.flow_reference {
             None => point_signals(&FlowView::new(flow, &topics.flow).map_err(|e| input_error(&topics.flow, e.to_string()))?, pixels),
             Some(reference) => {
