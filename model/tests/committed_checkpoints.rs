@@ -49,25 +49,32 @@ fn committed_dynamics_checkpoints_load_and_predict() {
     use robopack_model::dynamics::{sample_physics0, TouchStep};
     use robopack_model::training;
     use tch::{Kind, Tensor};
-    for (stem, no_tactile) in [("box_pushing", false), ("box_pushing_no_tactile", true)] {
+    for (stem, task, objects_in_scene, no_tactile) in [
+        ("box_pushing", "box_pushing", 1, false),
+        ("box_pushing_no_tactile", "box_pushing", 1, true),
+        ("dense_packing", "dense_packing", 6, false),
+        ("dense_packing_no_tactile", "dense_packing", 6, true),
+    ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints/dynamics").join(stem);
         let (model, meta) = training::load(&path, Device::Cpu).unwrap_or_else(|e| panic!("{stem}: {e}"));
-        assert_eq!((meta.task.as_str(), meta.train.no_tactile), ("box_pushing", no_tactile));
-        assert_eq!((meta.layout.objects, meta.layout.tools, meta.layout.points), (1, 2, 20));
+        assert_eq!((meta.task.as_str(), meta.train.no_tactile), (task, no_tactile));
+        assert_eq!((meta.layout.objects, meta.layout.tools, meta.layout.points), (objects_in_scene, 2, 20));
         assert!(meta.best_validation.is_finite() && meta.epochs > 0, "{stem}: {meta:?}");
-        // A box and two bubbles 5 cm behind it, pushing 5 mm: every output finite and moved by
-        // less than the bounds allow (5 cm per step).
-        let objects = Tensor::from_slice(&(0..20).flat_map(|i| [0.45 + 0.02 * (i % 5) as f32, 0.02 * (i / 5) as f32, 0.03]).collect::<Vec<f32>>()).view([1, 20, 3]);
+        // Objects 10 cm apart in a row (a box, or the tray's objects), each a 5 x 4 grid of
+        // particles 2 cm apart, and two bubbles 5 cm behind the first, pushing 5 mm: every output finite and
+        // moved by less than the bounds allow (5 cm per step).
+        let n = 20 * objects_in_scene;
+        let objects = Tensor::from_slice(&(0..n).flat_map(|i| [0.45 + 0.02 * (i % 5) as f32, 0.10 * (i / 20) as f32 + 0.02 * (i % 20 / 5) as f32, 0.03]).collect::<Vec<f32>>()).view([1, n, 3]);
         let tools = Tensor::from_slice(&(0..40).flat_map(|i| [0.40, -0.03 + 0.0015 * i as f32, 0.03]).collect::<Vec<f32>>()).view([1, 40, 3]);
         let tools_now = &tools + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
         let codes = Tensor::zeros([1, 40, 5], (Kind::Float, Device::Cpu));
-        let physics0 = sample_physics0(1, 1, meta.dynamics.physics_dim, 0.1, 0, Device::Cpu);
+        let physics0 = sample_physics0(1, objects_in_scene, meta.dynamics.physics_dim, 0.1, 0, Device::Cpu);
         let state = tch::no_grad(|| model.estimator.step(&model.estimator.initial_state(&objects, &physics0), &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
         let moved = (&state.objects - &objects).abs().max().double_value(&[]);
         assert!(moved.is_finite() && moved < 0.05 + 0.03, "{stem}: moved {moved}");
         let paths = Tensor::stack(&[tools.shallow_clone(), tools_now.shallow_clone(), &tools_now + 0.005], 1).repeat([2, 1, 1, 1]);
         let out = tch::no_grad(|| model.predictor.rollout(&state.objects, &state.physics, &paths));
-        assert_eq!(out.size(), [2, 2, 20, 3]);
+        assert_eq!(out.size(), [2, 2, n, 3]);
         assert!(out.isfinite().all().int64_value(&[]) == 1);
     }
 }
