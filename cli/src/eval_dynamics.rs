@@ -37,26 +37,34 @@ struct WindowError {
     cd_mm: f64,
 }
 
+/// One model's error on one window, kept in window order for the paired differences.
+struct Scored {
+    scenario: String,
+    /// (episode, first step): the window's identity.
+    window: (usize, usize),
+    error: WindowError,
+}
+
 /// Paired differences of every later model against the first on the same windows (the windows
 /// and the initial physics vectors are the same for every model, so the per-window difference
 /// cancels the spread between windows that the unpaired intervals carry). Empty with one model or
 /// when the models were scored on different windows (different tactile checkpoints' episodes).
-fn paired_differences(models: &[(String, Vec<(String, WindowError)>)]) -> String {
+fn paired_differences(models: &[(String, Vec<Scored>)]) -> String {
     let Some((first, base)) = models.first() else { return String::new() };
+    let mut scenarios: Vec<&str> = base.iter().map(|b| b.scenario.as_str()).collect();
+    scenarios.sort();
+    scenarios.dedup();
+    scenarios.push("all");
     let mut out = String::new();
     for (label, errs) in &models[1..] {
-        if errs.len() != base.len() || errs.iter().zip(base).any(|(a, b)| a.0 != b.0) {
+        if errs.len() != base.len() || errs.iter().zip(base).any(|(a, b)| a.window != b.window) {
             continue;
         }
         if out.is_empty() {
             out.push_str(&format!("Paired differences over the same windows (model - {first}; positive: {first} predicts better):\n\n| scenario | model | windows | MSE (mm^2) | EMD (mm) | CD (mm) |\n|---|---|---|---|---|---|\n"));
         }
-        let mut scenarios: Vec<String> = base.iter().map(|b| b.0.split('#').next().unwrap_or_default().to_string()).collect();
-        scenarios.sort();
-        scenarios.dedup();
-        scenarios.push("all".into());
-        for scenario in scenarios {
-            let pairs: Vec<(&WindowError, &WindowError)> = errs.iter().zip(base).filter(|(a, _)| scenario == "all" || a.0.split('#').next() == Some(scenario.as_str())).map(|(a, b)| (&a.1, &b.1)).collect();
+        for &scenario in &scenarios {
+            let pairs: Vec<(&WindowError, &WindowError)> = errs.iter().zip(base).filter(|(a, _)| scenario == "all" || a.scenario == scenario).map(|(a, b)| (&a.error, &b.error)).collect();
             let f = |g: &dyn Fn(&WindowError) -> f64| {
                 let (m, ci) = mean_ci95(&pairs.iter().map(|(a, b)| g(a) - g(b)).collect::<Vec<_>>());
                 format!("{m:+.3} ± {ci:.3}")
@@ -74,9 +82,8 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
     let mut rows: Vec<(String, String, Vec<WindowError>)> = Vec::new();
     let mut window_len = 0;
     let mut static_rows: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
-    // Per model: its label and (scenario, error) of every window in window order, for the paired
-    // differences.
-    let mut in_order: Vec<(String, Vec<(String, WindowError)>)> = Vec::new();
+    // Per model: its label and every window's error in window order, for the paired differences.
+    let mut in_order: Vec<(String, Vec<Scored>)> = Vec::new();
     for (ci, ckpt) in args.checkpoints.iter().enumerate() {
         let (model, meta) = training::load(ckpt, tch::Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
         let tactile = meta.tactile_checkpoint.clone();
@@ -92,7 +99,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         }
         let name = ckpt.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
         let mut per_scenario: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
-        let mut ordered: Vec<(String, WindowError)> = Vec::new();
+        let mut ordered: Vec<Scored> = Vec::new();
         let all = windows(episodes, len, len);
         for (i, w) in all.iter().enumerate() {
             eprint!("\r[eval-dynamics] {name}: window {}/{}   ", i + 1, all.len());
@@ -120,7 +127,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             };
             let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
             per_scenario.entry(ep.scenario.clone()).or_default().push(mean);
-            ordered.push((format!("{}#{}", ep.scenario, w.episode * 100_000 + w.start), mean));
+            ordered.push(Scored { scenario: ep.scenario.clone(), window: (w.episode, w.start), error: mean });
             if ci == 0 {
                 // Reference: nothing moves from the window's first observation.
                 static_rows.entry(ep.scenario.clone()).or_default().push(score(&|_| ep.steps[w.start].objects.clone()));

@@ -152,21 +152,11 @@ pub fn cv_accuracy(x: &[Vec<f64>], y: &[usize], classes: usize, folds: &[usize],
 /// features with the labels shuffled (`shuffles` seeded permutations). Returns the mean and the
 /// 95th percentile of the shuffled accuracies.
 pub fn shuffled_chance(x: &[Vec<f64>], y: &[usize], classes: usize, k: usize, ridge: f64, shuffles: usize, seed: u64) -> (f64, f64) {
-    let mut state = seed;
-    let mut next = move || {
-        // splitmix64
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
+    let mut rng = training::Rng::new(training::mix_seed(seed));
     let mut accs: Vec<f64> = (0..shuffles)
         .map(|_| {
             let mut perm = y.to_vec();
-            for i in (1..perm.len()).rev() {
-                perm.swap(i, (next() % (i as u64 + 1)) as usize);
-            }
+            rng.shuffle(&mut perm);
             cv_accuracy(x, &perm, classes, &stratified_folds(&perm, k), ridge)
         })
         .collect();
@@ -215,7 +205,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     // A model-free reference: the running mean over steps 1..=t of the tactile codes and of their
     // magnitudes, averaged over the bubble points, and the running peak magnitude over points and
     // steps (15-D). What a linear probe gets from touch alone.
-    let mut touch_means: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut touch_stats: Vec<Vec<Vec<f64>>> = Vec::new();
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
         let l = meta.layout;
@@ -248,16 +238,17 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let mut tm = vec![vec![0.0f64; 15]];
         for s in 1..=args.steps {
             let codes = &ep.steps[s].codes;
+            let share = 1.0 / codes.len().max(1) as f64;
             for c in codes {
                 for k in 0..5 {
-                    sums[k] += c[k] as f64 / codes.len().max(1) as f64;
-                    sums[5 + k] += (c[k] as f64).abs() / codes.len().max(1) as f64;
+                    sums[k] += c[k] as f64 * share;
+                    sums[5 + k] += (c[k] as f64).abs() * share;
                     peaks[k] = peaks[k].max((c[k] as f64).abs());
                 }
             }
             tm.push(sums.iter().map(|v| v / s as f64).chain(peaks.iter().copied()).collect());
         }
-        touch_means.push(tm);
+        touch_stats.push(tm);
         latents.push(xs);
         memories.push(hs);
     }
@@ -278,15 +269,19 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     let mut rows = Vec::new();
     let mut t = 0;
     while t <= args.steps {
-        let x: Vec<Vec<f64>> = latents.iter().map(|e| e[t].clone()).collect();
+        let at_t = |per_episode: &[Vec<Vec<f64>>]| per_episode.iter().map(|e| e[t].clone()).collect::<Vec<_>>();
+        let x = at_t(&latents);
         let change: Vec<Vec<f64>> = latents.iter().map(|e| e[t].iter().zip(&e[0]).map(|(a, b)| a - b).collect()).collect();
         let (shuffled_mean, shuffled_p95) = shuffled_chance(&x, &labels, classes.len(), folds, RIDGE, SHUFFLES, 77 + t as u64);
+        // The reference probes at step 0 would see constant features (no change yet, a zero LSTM
+        // state, no touch): chance by construction, reported as the shuffled mean.
+        let probe = |features: &[Vec<f64>]| if t == 0 { shuffled_mean } else { cv_accuracy(features, &labels, classes.len(), &fold_of, RIDGE) };
         rows.push(ProbeRow {
             step: t,
             accuracy: cv_accuracy(&x, &labels, classes.len(), &fold_of, RIDGE),
-            accuracy_memory: if t == 0 { shuffled_mean } else { cv_accuracy(&memories.iter().map(|e| e[t].clone()).collect::<Vec<_>>(), &labels, classes.len(), &fold_of, RIDGE) },
-            accuracy_touch: if t == 0 { shuffled_mean } else { cv_accuracy(&touch_means.iter().map(|e| e[t].clone()).collect::<Vec<_>>(), &labels, classes.len(), &fold_of, RIDGE) },
-            accuracy_change: if t == 0 { shuffled_mean } else { cv_accuracy(&change, &labels, classes.len(), &fold_of, RIDGE) },
+            accuracy_memory: probe(&at_t(&memories)),
+            accuracy_touch: probe(&at_t(&touch_stats)),
+            accuracy_change: probe(&change),
             shuffled_mean,
             shuffled_p95,
             change_norm: change.iter().map(|c| norm(c)).sum::<f64>() / change.len() as f64,

@@ -51,24 +51,20 @@ fn main() {
         ("ours (box pushing: 1 box + 2 bubbles)".to_string(), SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
         ("authors' scale (2 objects + 2 tools)".to_string(), SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
     ];
-    let trained = checkpoint.as_ref().map(|stem| robopack_model::training::load(stem, Device::Cpu).unwrap_or_else(|e| panic!("--checkpoint {}: {e}", stem.display())));
-    if let Some((_, meta)) = &trained {
+    let mut trained = checkpoint.as_ref().map(|stem| robopack_model::training::load(stem, Device::Cpu).unwrap_or_else(|e| panic!("--checkpoint {}: {e}", stem.display())));
+    if let (Some(stem), Some((_, meta))) = (&checkpoint, &trained) {
         // The objects in a row 10 cm apart in front of the bubbles (one box, or the tray's six).
         let centres = (0..meta.layout.objects).map(|o| (0.50f32, 0.10 * (o as f32 - (meta.layout.objects - 1) as f32 / 2.0))).collect();
-        scenes = vec![(format!("trained {} ({} objects + {} tools)", checkpoint.as_ref().unwrap().display(), meta.layout.objects, meta.layout.tools), meta.layout, centres, 0.08)];
+        scenes = vec![(format!("trained {} ({} objects + {} tools)", stem.display(), meta.layout.objects, meta.layout.tools), meta.layout, centres, 0.08)];
     }
+    let weights = if trained.is_some() { "trained weights" } else { "random weights" };
     for (name, layout, centres, size) in scenes {
         if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
             continue;
         }
-        let (vs, cfg, est, pred) = match &trained {
-            Some((model, meta)) => {
-                let mut vs = nn::VarStore::new(Device::Cpu);
-                let est = Estimator::new(&(vs.root() / "estimator"), &meta.dynamics, layout).unwrap();
-                let pred = Predictor::new(&(vs.root() / "predictor"), &meta.dynamics, layout).unwrap();
-                vs.copy(&model.vs).unwrap();
-                (vs, meta.dynamics.clone(), est, pred)
-            }
+        // The trained model is the only scene when given: it is taken, not copied.
+        let (vs, cfg, est, pred) = match trained.take() {
+            Some((model, meta)) => (model.vs, meta.dynamics, model.estimator, model.predictor),
             None => {
                 let vs = nn::VarStore::new(Device::Cpu);
                 let cfg = DynamicsConfig::default();
@@ -149,7 +145,7 @@ fn main() {
             median(roll_s.clone()) / median(roll16.clone()),
             diff.max().double_value(&[]) * 1e3,
             diff.mean(Kind::Float).double_value(&[]) * 1e3,
-            if trained.is_some() { "trained weights" } else { "random weights" }
+            weights
         );
         // The motion the rollout predicts, for scale.
         let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, &[-1], false);

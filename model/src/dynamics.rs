@@ -452,17 +452,12 @@ impl Estimator {
 
 /// `xi_0 ~ N(0, std^2)` of `[B, O, D]`, from a seeded generator owned by the call (not libtorch's
 /// global one), so a seed gives the same vectors in any thread. Callers use consecutive seeds
-/// (one per window or episode): the seed is mixed by splitmix64 before it starts the xorshift
+/// (one per window or episode): the seed is mixed ([`crate::training::mix_seed`]) before it starts the xorshift
 /// stream, whose first outputs for seeds that differ in a few low bits are otherwise strongly
 /// related (unmixed, the first component over seeds 9,000,000.. had a deviation of 0.039 for
 /// 0.1 and consecutive vectors a mean cosine of -0.10).
 pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Device) -> Tensor {
-    let mut s = {
-        let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        (z ^ (z >> 31)) | 1
-    };
+    let mut s = crate::training::mix_seed(seed);
     let mut uniform = || {
         s ^= s << 13;
         s ^= s >> 7;

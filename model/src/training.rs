@@ -135,6 +135,16 @@ pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tacti
     pred.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean)
 }
 
+/// SplitMix64's finaliser, for seeds that callers number consecutively (one per window or
+/// episode): nearby seeds become unrelated states, where an xorshift stream started from them
+/// directly gives related first outputs. Never 0 (an xorshift state must not be).
+pub fn mix_seed(seed: u64) -> u64 {
+    let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) | 1
+}
+
 /// A small seeded generator for shuffles and k draws (not libtorch's global one).
 pub struct Rng(u64);
 
