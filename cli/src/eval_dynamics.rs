@@ -24,6 +24,10 @@ pub struct EvalArgs {
     pub history: usize,
     pub output: Option<PathBuf>,
     pub threads: i32,
+    /// Which steps of the episodes are scored, for every model alike: `Some(Some(band))` the push
+    /// phases within `band` metres of the tools' lowest height, `Some(None)` every step, `None`
+    /// what the first checkpoint was trained on.
+    pub selection: Option<Option<f32>>,
 }
 
 /// A point-set distance.
@@ -82,6 +86,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
     let mut rows: Vec<(String, String, Vec<WindowError>)> = Vec::new();
     let mut window_len = 0;
     let mut static_rows: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
+    let mut selection = args.selection;
     // Per model: its label and every window's error in window order, for the paired differences.
     let mut in_order: Vec<(String, Vec<Scored>)> = Vec::new();
     for (ci, ckpt) in args.checkpoints.iter().enumerate() {
@@ -91,7 +96,13 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             let eps = load_episodes(&args.bags, std::path::Path::new(&tactile), args.source, "eval-dynamics")?;
             episodes_cache.insert(tactile.clone(), eps);
         }
-        let episodes = &episodes_cache[&tactile];
+        // Every model is scored on the same steps (the windows must match for the paired
+        // differences and the static reference).
+        let band = *selection.get_or_insert(meta.train.push_band_m);
+        let episodes = &match band {
+            Some(band) => episodes_cache[&tactile].iter().map(|e| e.push_phase(band)).collect(),
+            None => episodes_cache[&tactile].clone(),
+        };
         let len = meta.train.sequence_len;
         window_len = len;
         if args.history + 1 >= len {
@@ -101,6 +112,13 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         let mut per_scenario: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
         let mut ordered: Vec<Scored> = Vec::new();
         let all = windows(episodes, len, len);
+        if all.is_empty() {
+            let steps = match band {
+                Some(b) => format!("push-phase steps (tools within {:.0} mm of their lowest; --all-steps scores every step)", b * 1000.0),
+                None => "steps".to_string(),
+            };
+            return Err(CliError::Usage(format!("no episode under --bags has {len} {steps}")));
+        }
         for (i, w) in all.iter().enumerate() {
             eprint!("\r[eval-dynamics] {name}: window {}/{}   ", i + 1, all.len());
             let ep = &episodes[w.episode];
@@ -162,9 +180,13 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
     }
     if let Some(path) = &args.output {
         let text = format!(
-            "# Long-horizon prediction error\n\n{} history steps with touch, then the predictor open-loop to the end of each {}-step window; errors over the predicted steps; mean ± 95% confidence interval over windows.\n\n{table}",
+            "# Long-horizon prediction error\n\n{} history steps with touch, then the predictor open-loop to the end of each {}-step window; errors over the predicted steps; mean ± 95% confidence interval over windows. Steps: {}.\n\n{table}",
             args.history,
-            window_len
+            window_len,
+            match selection.flatten() {
+                Some(band) => format!("the push phases (tools within {:.0} mm of their lowest height in the episode)", band * 1000.0),
+                None => "every recorded step".to_string(),
+            }
         );
         std::fs::write(path, text).map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
     }

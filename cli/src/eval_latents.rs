@@ -191,7 +191,11 @@ const SHUFFLES: usize = 200;
 pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     tch::set_num_threads(args.threads);
     let (model, meta) = training::load(&args.checkpoint, Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
-    let episodes = load_episodes(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, "eval-latents")?;
+    let mut episodes = load_episodes(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, "eval-latents")?;
+    if let Some(band) = meta.train.push_band_m {
+        // The estimator runs along the steps it was trained on: the push phases.
+        episodes = episodes.iter().map(|e| e.push_phase(band)).collect();
+    }
     let long: Vec<_> = episodes.iter().filter(|e| e.steps.len() > args.steps).collect();
     if long.len() < 4 {
         return Err(CliError::Usage(format!("{} episodes are longer than --steps {}; need at least 4", long.len(), args.steps)));

@@ -168,6 +168,13 @@ enum Command {
         /// Go on from STEM.last.*.
         #[arg(long)]
         resume: bool,
+        /// Train on the push phases: only the steps where the tools are within this height
+        /// (metres) of their lowest point in the episode; lifts and transits are dropped.
+        #[arg(long, default_value_t = 0.03)]
+        push_band_m: f32,
+        /// Train on every recorded step (no push-phase selection).
+        #[arg(long, conflicts_with = "push_band_m")]
+        all_steps: bool,
         /// Width of every MLP (the paper: 150).
         #[arg(long, default_value_t = 150)]
         hidden_dim: i64,
@@ -193,6 +200,13 @@ enum Command {
         /// Steps the estimator runs with touch before the predictor takes over.
         #[arg(long, default_value_t = 10)]
         history: usize,
+        /// Score every model on the push phases within this height (metres) of the tools'
+        /// lowest point (default: the steps the first checkpoint was trained on).
+        #[arg(long)]
+        push_band_m: Option<f32>,
+        /// Score every model on every recorded step.
+        #[arg(long, conflicts_with = "push_band_m")]
+        all_steps: bool,
         /// Write the table as markdown here.
         #[arg(short, long)]
         output: Option<std::path::PathBuf>,
@@ -529,13 +543,19 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             validation_fraction,
             max_minutes,
             resume,
+            push_band_m,
+            all_steps,
             hidden_dim,
             seed,
             threads,
             device,
         } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, ..Default::default() };
+            if !all_steps && !(push_band_m.is_finite() && push_band_m > 0.0) {
+                return Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {push_band_m}")));
+            }
+            let push_band_m = (!all_steps).then_some(push_band_m);
+            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
                 bags,
@@ -559,9 +579,13 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             );
             Ok(())
         }
-        Command::EvalDynamics { ckpt, bags, ground_truth, history, output, threads } => {
+        Command::EvalDynamics { ckpt, bags, ground_truth, history, push_band_m, all_steps, output, threads } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads })?;
+            if let Some(b) = push_band_m.filter(|b| !(b.is_finite() && *b > 0.0)) {
+                return Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {b}")));
+            }
+            let selection = if all_steps { Some(None) } else { push_band_m.map(Some) };
+            let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads, selection })?;
             print!("{table}");
             if let Some(p) = output {
                 println!("wrote {}", p.display());

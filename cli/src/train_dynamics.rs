@@ -67,7 +67,16 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }
     let tactile = args.tactile_checkpoint.clone().unwrap_or_else(|| default_tactile_checkpoint(&args.task));
-    let episodes = load_episodes(&args.bags, &tactile, args.source, "train")?;
+    let mut episodes = load_episodes(&args.bags, &tactile, args.source, "train")?;
+    let mut selection = String::new();
+    if let Some(band) = args.train.push_band_m {
+        let before: usize = episodes.iter().map(|e| e.steps.len()).sum();
+        episodes = episodes.iter().map(|e| e.push_phase(band)).collect();
+        let after: usize = episodes.iter().map(|e| e.steps.len()).sum();
+        selection = format!("push phases only (tools within {:.0} mm of their lowest): {after} of {before} steps", band * 1000.0);
+        eprintln!("[train] {selection}");
+        selection = format!(" after keeping the {selection}; --all-steps keeps every step");
+    }
     if episodes.len() < 2 {
         return Err(CliError::Usage(format!("{} episode(s) found; need at least 2 to hold one out for validation", episodes.len())));
     }
@@ -80,13 +89,13 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let validation: Vec<usize> = (0..episodes.len()).filter(|i| i % every == every - 1).collect();
     let (train_w, val_w) = training::split_windows(&episodes, &validation, &args.train);
     if train_w.is_empty() || val_w.is_empty() {
-        return Err(CliError::Usage(format!("episodes too short for {}-step sequences ({} training, {} validation windows)", args.train.sequence_len, train_w.len(), val_w.len())));
+        return Err(CliError::Usage(format!("episodes too short for {}-step sequences ({} training, {} validation windows){selection}", args.train.sequence_len, train_w.len(), val_w.len())));
     }
     let stem = &args.output;
     let (model, mut meta) = if args.resume {
         let (model, meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
-        if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile {
-            return Err(CliError::Usage("--resume: the checkpoint's model config or --no-tactile differs from this command's".into()));
+        if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m {
+            return Err(CliError::Usage("--resume: the checkpoint's model config, --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         (model, meta)
     } else {

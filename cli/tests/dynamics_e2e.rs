@@ -1,8 +1,9 @@
 //! `robopack train`, `eval-dynamics` and `eval-latents` end to end on the committed box-pushing
-//! bags (ground-truth particles at 5 Hz, ~37 steps per episode), with a tiny network so it runs
-//! in seconds: checkpoints with config and history, resuming, the loss curve, the markdown
-//! table with both models and their paired differences, and the latent-probe outputs (on eight
-//! short collected episodes: the probe cross-validates over episodes).
+//! bags (ground-truth particles at 5 Hz, ~37 steps per episode, every step kept: `--all-steps`),
+//! with a tiny network so it runs in seconds: checkpoints with config and history, resuming, the
+//! loss curve, the markdown table with both models and their paired differences, and the
+//! latent-probe outputs (on eight short collected episodes: the probe cross-validates over
+//! episodes); then the default push-phase selection on those episodes.
 
 use std::path::Path;
 use std::process::Command;
@@ -20,7 +21,7 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let tactile = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/checkpoints/tactile/box_pushing");
     let stem = dir.join("bp");
     let stem_s = stem.display().to_string();
-    let common = ["--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1"];
+    let common = ["--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1", "--all-steps"];
     let mut args = vec!["train"];
     args.extend(common);
     args.extend(["--epochs", "2", "-o", &stem_s]);
@@ -60,13 +61,17 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(md.contains("Paired differences over the same windows"), "{md}");
     assert!(md.contains("static (nothing moves)"), "{md}");
     assert!(md.contains("(no tactile)") && md.contains("(RoboPack)"), "{md}");
+    assert!(md.contains("Steps: every recorded step"), "{md}");
+    // Scored on the push phases instead, these one-push bags have no 25-step window.
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--push-band-m", "0.03", "--threads", "1"]);
+    assert!(!ok && stderr.contains("push-phase steps"), "{stdout}\n{stderr}");
 
     // The probe cross-validates over episodes: it needs at least two per box, so two short
     // episodes of each are collected (the committed bags hold one per box).
     let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--steps", "10", "-o", "/tmp/unused_probe", "--threads", "1"]);
     assert!(!ok && stderr.contains("at least 2 episodes"), "{stdout}\n{stderr}");
     let probe_bags = dir.join("probe_bags").display().to_string();
-    let (ok, stdout, stderr) = robopack(&["collect", "--episodes", "8", "--pushes", "2", "--camera-rate-hz", "1", "--ground-truth-rate-hz", "5", "--seed", "40", "-o", &probe_bags]);
+    let (ok, stdout, stderr) = robopack(&["collect", "--episodes", "8", "--pushes", "3", "--camera-rate-hz", "1", "--ground-truth-rate-hz", "5", "--seed", "40", "-o", &probe_bags]);
     assert!(ok, "{stdout}\n{stderr}");
     let probe = dir.join("probe");
     let probe_s = probe.display().to_string();
@@ -89,6 +94,26 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     for f in ["latent_probe_accuracy.png", "latent_pca_step000.png", "latent_pca_step010.png"] {
         assert!(Path::new(&probe).join(f).is_file(), "missing {f}");
     }
+
+    // The default trains on the push phases: one push of these bags leaves too few steps for a
+    // 25-step window, and the error says what was dropped; the collected 3-push episodes keep
+    // enough, the checkpoint records the band, and eval-latents selects the same steps.
+    let pp = dir.join("bp_pp").display().to_string();
+    let short = ["train", "--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--epochs", "1", "-o", &pp];
+    let (ok, stdout, stderr) = robopack(&short);
+    assert!(!ok && stderr.contains("push phases only") && stderr.contains("--all-steps"), "{stdout}\n{stderr}");
+    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "1", "--threads", "1", "-o", &pp]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let kept: Vec<usize> = stderr.split("push phases only").nth(1).unwrap().split(':').nth(1).unwrap().split_whitespace().filter_map(|w| w.parse().ok()).collect();
+    assert!(kept.len() == 2 && kept[0] < kept[1] && kept[0] > 8 * 25, "{stderr}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&pp).with_extension("json")).unwrap()).unwrap();
+    assert!((meta["train"]["push_band_m"].as_f64().unwrap() - 0.03).abs() < 1e-6, "{meta}");
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0", "-o", &probe_s, "--threads", "1"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    // Resuming with another step selection than the checkpoint's is refused.
+    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "4", "--resume", "--threads", "1", "-o", &stem_s]);
+    assert!(!ok && stderr.contains("push band"), "{stdout}\n{stderr}");
+
     // A bad task is a usage error.
     let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "juggling", "--bags", bags, "-o", "/tmp/x"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));

@@ -56,6 +56,19 @@ impl EpisodeData {
         }
         Ok(())
     }
+
+    /// The push phases only: the steps where the tools' mean height is within `band_m` of its
+    /// lowest value in the episode. Everything the recorded episodes do above that (lifting,
+    /// travelling to the next push, descending) cannot move the objects and is dropped, so that a
+    /// step of history is a step of pushing, as in the paper's data (its box-pushing trajectories
+    /// take about 20 steps a push; our scripted episodes spend ~80% of their 10 Hz steps in
+    /// transit). Where a transit is cut out, one step joins the end of a push to the start of the
+    /// next: the tools jump and the objects stay, and the models see that as one large action.
+    pub fn push_phase(&self, band_m: f32) -> EpisodeData {
+        let height = |s: &StepData| s.tools.iter().map(|p| p[2]).sum::<f32>() / s.tools.len().max(1) as f32;
+        let lowest = self.steps.iter().map(height).fold(f32::INFINITY, f32::min);
+        EpisodeData { steps: self.steps.iter().filter(|s| height(s) <= lowest + band_m).cloned().collect(), ..self.clone() }
+    }
 }
 
 /// A window of `len` consecutive steps of one episode.
@@ -125,6 +138,21 @@ mod tests {
                 .map(|i| StepData { stamp_ns: i as i64, objects: vec![[i as f32, 0.0, 0.0], [i as f32, 1.0, 0.0]], tools: vec![[0.0; 3]; 2], codes: vec![[i as f32; 5]; 2] })
                 .collect(),
         }
+    }
+
+    #[test]
+    fn the_push_phase_keeps_the_steps_near_the_lowest_tool_height_in_order() {
+        // Tool heights: transit at 0.10, pushes at 0.02-0.03 (with a 0.5 mm wobble), one descent
+        // step at 0.045 (outside a 2 cm band) and one at 0.035 (inside).
+        let heights = [0.10, 0.045, 0.035, 0.0205, 0.02, 0.03, 0.10, 0.10, 0.021, 0.10];
+        let mut ep = episode(heights.len());
+        for (s, h) in ep.steps.iter_mut().zip(heights) {
+            s.tools = vec![[0.0, 0.0, h - 0.0005], [0.0, 0.0, h + 0.0005]];
+        }
+        let kept: Vec<i64> = ep.push_phase(0.02).steps.iter().map(|s| s.stamp_ns).collect();
+        assert_eq!(kept, [2, 3, 4, 5, 8]);
+        assert_eq!(ep.push_phase(1.0).steps.len(), heights.len());
+        assert_eq!(ep.push_phase(0.02).scenario, "box_1");
     }
 
     #[test]

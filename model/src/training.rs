@@ -31,11 +31,15 @@ pub struct TrainConfig {
     /// The "RoboPack (no tactile)" ablation: tactile codes are zeroed.
     pub no_tactile: bool,
     pub seed: u64,
+    /// Train on the push phases only: the steps where the tools are within this height (metres)
+    /// of their lowest point in the episode (see [`EpisodeData::push_phase`]). `None` (what
+    /// checkpoints written before this option read as): every recorded step.
+    pub push_band_m: Option<f32>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0 }
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None }
     }
 }
 
