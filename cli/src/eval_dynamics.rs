@@ -28,6 +28,10 @@ pub struct EvalArgs {
     /// phases within `band` metres of the tools' lowest height, `Some(None)` every step, `None`
     /// what the first checkpoint was trained on.
     pub selection: Option<Option<f32>>,
+    /// Also score every model with the predictor given the window's initial physics vector
+    /// `xi_0` instead of the estimated one (the estimated particles kept): what the physics
+    /// latent is worth to the prediction.
+    pub physics_reset: bool,
 }
 
 /// A point-set distance.
@@ -109,8 +113,6 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             return Err(CliError::Usage(format!("--history {} leaves no predicted step in {len}-step windows", args.history)));
         }
         let name = ckpt.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        let mut per_scenario: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
-        let mut ordered: Vec<Scored> = Vec::new();
         let all = windows(episodes, len, len);
         if all.is_empty() {
             let steps = match band {
@@ -119,6 +121,11 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             };
             return Err(CliError::Usage(format!("no episode under --bags has {len} {steps}")));
         }
+        let label = if meta.train.no_tactile { format!("{name} (no tactile)") } else { format!("{name} (RoboPack)") };
+        // The model as it is, and (with --physics-reset) predicting from xi_0.
+        let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };
+        let mut per_scenario: Vec<BTreeMap<String, Vec<WindowError>>> = vec![BTreeMap::new(); variants.len()];
+        let mut ordered: Vec<Vec<Scored>> = variants.iter().map(|_| Vec::new()).collect();
         for (i, w) in all.iter().enumerate() {
             eprint!("\r[eval-dynamics] {name}: window {}/{}   ", i + 1, all.len());
             let ep = &episodes[w.episode];
@@ -128,8 +135,6 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             let batch = SequenceBatch::new(episodes, std::slice::from_ref(w), len, tch::Device::Cpu);
             // The same initial physics vector for every model on the same window.
             let physics0 = sample_physics0(1, meta.layout.objects, meta.dynamics.physics_dim, meta.dynamics.physics_init_std, 7_000_000 + i as u64, tch::Device::Cpu);
-            let (pred, _) = tch::no_grad(|| training::predict_sequence(&model, &batch, args.history, meta.train.no_tactile, &physics0));
-            let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
             let n = meta.layout.object_nodes() as usize;
             let p = meta.layout.points as usize;
             let score = |got_at: &dyn Fn(usize) -> Vec<[f32; 3]>| {
@@ -143,22 +148,28 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
                 let k = errs.len() as f64;
                 WindowError { mse_mm2: errs.iter().map(|e| e.mse_mm2).sum::<f64>() / k, emd_mm: errs.iter().map(|e| e.emd_mm).sum::<f64>() / k, cd_mm: errs.iter().map(|e| e.cd_mm).sum::<f64>() / k }
             };
-            let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
-            per_scenario.entry(ep.scenario.clone()).or_default().push(mean);
-            ordered.push(Scored { scenario: ep.scenario.clone(), window: (w.episode, w.start), error: mean });
+            for (v, &reset) in variants.iter().enumerate() {
+                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, &physics0, reset.then_some(&physics0)));
+                let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
+                let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
+                per_scenario[v].entry(ep.scenario.clone()).or_default().push(mean);
+                ordered[v].push(Scored { scenario: ep.scenario.clone(), window: (w.episode, w.start), error: mean });
+            }
             if ci == 0 {
                 // Reference: nothing moves from the window's first observation.
                 static_rows.entry(ep.scenario.clone()).or_default().push(score(&|_| ep.steps[w.start].objects.clone()));
             }
         }
         eprintln!();
-        let label = if meta.train.no_tactile { format!("{name} (no tactile)") } else { format!("{name} (RoboPack)") };
-        let everything: Vec<WindowError> = per_scenario.values().flatten().copied().collect();
-        for (scenario, errs) in per_scenario {
-            rows.push((scenario, label.clone(), errs));
+        for ((per_scenario, ordered), &reset) in per_scenario.into_iter().zip(ordered).zip(variants) {
+            let label = if reset { format!("{label}, predicting from xi_0") } else { label.clone() };
+            let everything: Vec<WindowError> = per_scenario.values().flatten().copied().collect();
+            for (scenario, errs) in per_scenario {
+                rows.push((scenario, label.clone(), errs));
+            }
+            in_order.push((label.clone(), ordered));
+            rows.push(("all".into(), label, everything));
         }
-        in_order.push((label.clone(), ordered));
-        rows.push(("all".into(), label, everything));
     }
     let everything: Vec<WindowError> = static_rows.values().flatten().copied().collect();
     for (scenario, errs) in static_rows {

@@ -207,6 +207,10 @@ enum Command {
         /// Score every model on every recorded step.
         #[arg(long, conflicts_with = "push_band_m")]
         all_steps: bool,
+        /// Also score each model with the predictor given the initial physics vector xi_0
+        /// instead of the estimated one: what the learned physics latent is worth.
+        #[arg(long)]
+        physics_reset: bool,
         /// Write the table as markdown here.
         #[arg(short, long)]
         output: Option<std::path::PathBuf>,
@@ -579,13 +583,13 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             );
             Ok(())
         }
-        Command::EvalDynamics { ckpt, bags, ground_truth, history, push_band_m, all_steps, output, threads } => {
+        Command::EvalDynamics { ckpt, bags, ground_truth, history, push_band_m, all_steps, physics_reset, output, threads } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
             if let Some(b) = push_band_m.filter(|b| !(b.is_finite() && *b > 0.0)) {
                 return Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {b}")));
             }
             let selection = if all_steps { Some(None) } else { push_band_m.map(Some) };
-            let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads, selection })?;
+            let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads, selection, physics_reset })?;
             print!("{table}");
             if let Some(p) = output {
                 println!("wrote {}", p.display());

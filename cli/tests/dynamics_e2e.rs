@@ -62,6 +62,10 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(md.contains("static (nothing moves)"), "{md}");
     assert!(md.contains("(no tactile)") && md.contains("(RoboPack)"), "{md}");
     assert!(md.contains("Steps: every recorded step"), "{md}");
+    // --physics-reset adds each model predicting from xi_0 (five rows each, one paired block more).
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--history", "10", "--physics-reset", "--threads", "1"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert_eq!(stdout.lines().filter(|l| l.contains("(RoboPack), predicting from xi_0 |")).count(), 5 + 5, "{stdout}");
     // Scored on the push phases instead, these one-push bags have no 25-step window.
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, "--bags", bags, "--ground-truth", "--push-band-m", "0.03", "--threads", "1"]);
     assert!(!ok && stderr.contains("push-phase steps"), "{stdout}\n{stderr}");

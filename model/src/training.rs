@@ -112,8 +112,16 @@ pub fn load(stem: &Path, device: Device) -> Result<(Dynamics, DynamicsCheckpoint
     Ok((model, meta))
 }
 
-/// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch, with history `k`.
+/// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch, with history `k`,
+/// and the physics vectors the predictor was given.
 pub fn predict_sequence(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor) -> (Tensor, Tensor) {
+    predict_sequence_with(model, batch, k, no_tactile, physics0, None)
+}
+
+/// [`predict_sequence`], with the predictor given `physics` instead of the estimator's physics
+/// vectors when `Some` (the estimated particles are kept): with `physics0` it measures what the
+/// estimated physics is worth to the prediction.
+pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor, physics: Option<&Tensor>) -> (Tensor, Tensor) {
     let l = batch.objects.size()[1] as usize;
     let codes = if no_tactile { batch.codes.zeros_like() } else { batch.codes.shallow_clone() };
     let mut state = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
@@ -124,12 +132,13 @@ pub fn predict_sequence(model: &Dynamics, batch: &SequenceBatch, k: usize, no_ta
         state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
         out.push(state.objects.shallow_clone());
     }
+    let physics = physics.map(|p| p.shallow_clone()).unwrap_or(state.physics);
     let mut current = state.objects.shallow_clone();
     for s in k + 1..l {
-        current = model.predictor.step(&current, &state.physics, &batch.tools.select(1, s as i64 - 1), &batch.tools.select(1, s as i64));
+        current = model.predictor.step(&current, &physics, &batch.tools.select(1, s as i64 - 1), &batch.tools.select(1, s as i64));
         out.push(current.shallow_clone());
     }
-    (Tensor::stack(&out, 1), state.physics)
+    (Tensor::stack(&out, 1), physics)
 }
 
 /// MSE of the object particles over steps 1..L, in m^2.
