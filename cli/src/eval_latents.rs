@@ -1,6 +1,7 @@
 //! `robopack eval-latents --ckpt STEM --bags DIR... -o DIR`: what the physics vectors know (paper
 //! figure 7). The estimator runs along each held-out episode from its first observed particles,
-//! with touch only, recording `xi_t`; at every `--every`-th step a linear classifier of the
+//! with touch only, over the steps the checkpoint was trained on (the push phases for a
+//! checkpoint with `train.push_band_m`), recording `xi_t`; at every `--every`-th step a linear classifier of the
 //! scenario (box type) is fitted on `xi_t` and scored by stratified k-fold cross-validation over
 //! episodes (k = 5, or fewer when a scenario has fewer episodes). The chance level is measured:
 //! the same probe with the labels shuffled (200 seeded permutations per step; mean and 95th
