@@ -46,7 +46,18 @@ fn main() {
     let only: Option<String> = args.iter().position(|a| a == "--scene").and_then(|i| args.get(i + 1)).cloned();
     // `--checkpoint STEM`: trained weights and their scene instead of the two random-weight scenes,
     // to measure the bfloat16 difference where it matters (the planner runs trained weights).
-    let checkpoint: Option<std::path::PathBuf> = args.iter().position(|a| a == "--checkpoint").and_then(|i| args.get(i + 1)).map(Into::into);
+    // `cargo bench` runs in model/: a relative stem that is not found there is taken from the
+    // workspace root, where the README's commands are run.
+    let checkpoint: Option<std::path::PathBuf> = args.iter().position(|a| a == "--checkpoint").and_then(|i| args.get(i + 1)).map(|a| {
+        let stem = std::path::PathBuf::from(a);
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(&stem);
+        let json = |p: &std::path::Path| std::path::PathBuf::from(format!("{}.json", p.display())).is_file();
+        if stem.is_relative() && !json(&stem) && json(&root) {
+            root
+        } else {
+            stem
+        }
+    });
     let mut scenes = vec![
         ("ours (box pushing: 1 box + 2 bubbles)".to_string(), SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
         ("authors' scale (2 objects + 2 tools)".to_string(), SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
