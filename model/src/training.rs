@@ -15,7 +15,7 @@ use tch::nn::{self, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
 use crate::data::{windows, EpisodeData, SequenceBatch, Window};
-use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, Predictor, SceneLayout, TouchStep};
+use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, EstimatorState, Predictor, SceneLayout, TouchStep};
 use crate::ModelError;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -141,6 +141,47 @@ pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, 
     (Tensor::stack(&out, 1), physics)
 }
 
+/// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch with a history
+/// length per sequence (`ks[i]` for sequence `i`, as the paper draws it). At each step the
+/// sequences still in their history go through the estimator and the others through the
+/// predictor with the physics their estimate ended on, each as one sub-batch (index_select /
+/// index_copy), so the cost stays one network pass per sequence and step. With every `ks[i]`
+/// equal this is [`predict_sequence`].
+pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor) -> Tensor {
+    let (b, l) = (batch.objects.size()[0], batch.objects.size()[1] as usize);
+    assert_eq!(ks.len() as i64, b, "one history length per sequence");
+    let o = model.layout.objects;
+    let device = batch.objects.device();
+    let codes = if no_tactile { batch.codes.zeros_like() } else { batch.codes.shallow_clone() };
+    let start = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
+    let (mut objects, mut physics, mut h, mut c) = (start.objects, start.physics, start.lstm.h(), start.lstm.c());
+    let mut out = Vec::with_capacity(l - 1);
+    for s in 1..l {
+        let (est, pred): (Vec<i64>, Vec<i64>) = (0..b).partition(|&i| s <= ks[i as usize]);
+        let (tp, tn) = (batch.tools.select(1, s as i64 - 1), batch.tools.select(1, s as i64));
+        if !est.is_empty() {
+            let idx = Tensor::from_slice(&est).to_device(device);
+            // The LSTM state is per object: rows i*O .. i*O + O of sequence i.
+            let rows: Vec<i64> = est.iter().flat_map(|&i| (0..o).map(move |j| i * o + j)).collect();
+            let rows = Tensor::from_slice(&rows).to_device(device);
+            let sub = EstimatorState { objects: objects.index_select(0, &idx), physics: physics.index_select(0, &idx), lstm: nn::LSTMState((h.index_select(1, &rows), c.index_select(1, &rows))) };
+            let (cp, cn) = (codes.select(1, s as i64 - 1).index_select(0, &idx), codes.select(1, s as i64).index_select(0, &idx));
+            let next = model.estimator.step(&sub, &TouchStep { tools_prev: &tp.index_select(0, &idx), tools_now: &tn.index_select(0, &idx), codes_prev: &cp, codes_now: &cn });
+            objects = objects.index_copy(0, &idx, &next.objects);
+            physics = physics.index_copy(0, &idx, &next.physics);
+            h = h.index_copy(1, &rows, &next.lstm.h());
+            c = c.index_copy(1, &rows, &next.lstm.c());
+        }
+        if !pred.is_empty() {
+            let idx = Tensor::from_slice(&pred).to_device(device);
+            let next = model.predictor.step(&objects.index_select(0, &idx), &physics.index_select(0, &idx), &tp.index_select(0, &idx), &tn.index_select(0, &idx));
+            objects = objects.index_copy(0, &idx, &next);
+        }
+        out.push(objects.shallow_clone());
+    }
+    Tensor::stack(&out, 1)
+}
+
 /// MSE of the object particles over steps 1..L, in m^2.
 pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor) -> Tensor {
     let (pred, _) = predict_sequence(model, batch, k, no_tactile, physics0);
@@ -253,9 +294,11 @@ pub fn train_epoch(
     let mut total = 0.0;
     for (i, chunk) in batches.iter().enumerate() {
         let batch = SequenceBatch::new(episodes, chunk, cfg.sequence_len, device);
-        let k = rng.below(cfg.sequence_len);
+        // The history length k ~ U(0, L-1) per sequence (paper A.2).
+        let ks: Vec<usize> = chunk.iter().map(|_| rng.below(cfg.sequence_len)).collect();
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
-        let loss = sequence_loss(model, &batch, k, cfg.no_tactile, &physics0);
+        let l = batch.objects.size()[1];
+        let loss = predict_sequence_per_k(model, &batch, &ks, cfg.no_tactile, &physics0).mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean);
         opt.backward_step(&loss);
         total += loss.double_value(&[]) * 1e6;
         progress(i + 1, batches.len(), total / (i + 1) as f64);
@@ -280,4 +323,57 @@ pub fn optimizer(model: &Dynamics, lr: f64) -> Result<nn::Optimizer, ModelError>
 /// Overall mean of a tensor as f64 (helper for reports).
 pub fn mean(t: &Tensor) -> f64 {
     t.mean(Kind::Double).double_value(&[])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::StepData;
+
+    /// A box of 20 particles in a row, pushed by two tools that move 5 mm a step along x.
+    fn episode(steps: usize) -> EpisodeData {
+        let layout = SceneLayout { objects: 1, tools: 2, points: 20 };
+        let step = |t: usize| {
+            let x = 0.005 * t as f32;
+            StepData {
+                stamp_ns: t as i64,
+                objects: (0..20).map(|i| [0.1 + 0.01 * (i % 10) as f32 + 0.3 * x, 0.01 * (i / 10) as f32, 0.02]).collect(),
+                tools: (0..40).map(|i| [x + 0.002 * (i % 20) as f32, 0.05 * (i / 20) as f32, 0.03]).collect(),
+                codes: (0..40).map(|i| [(i as f32 * 0.1 + t as f32 * 0.3).sin(); 5]).collect(),
+            }
+        };
+        EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..steps).map(step).collect() }
+    }
+
+    #[test]
+    fn a_history_length_per_sequence_equals_each_sequence_predicted_alone() {
+        let _rng = crate::seeded_torch(21);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let eps = [episode(12)];
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        // Non-zero heads, so the estimator, the physics update and the predictor all move things.
+        tch::no_grad(|| {
+            for mut v in model.vs.trainable_variables() {
+                let r = v.randn_like() * 0.3;
+                v.copy_(&r);
+            }
+        });
+        let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 1 }, Window { episode: 0, start: 2 }];
+        let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
+        let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
+        let ks = [0usize, 7, 3];
+        let together = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &ks, false, &physics0));
+        assert_eq!(together.size(), [3, 9, 20, 3]);
+        for (i, &k) in ks.iter().enumerate() {
+            let one = SequenceBatch::new(&eps, &windows[i..i + 1], 10, Device::Cpu);
+            let (alone, _) = tch::no_grad(|| predict_sequence(&model, &one, k, false, &physics0.narrow(0, i as i64, 1)));
+            let diff = (together.narrow(0, i as i64, 1) - &alone).abs().max().double_value(&[]);
+            let moved = (&alone - one.objects.narrow(1, 0, 1)).abs().max().double_value(&[]);
+            assert!(moved > 1e-3 && diff < 1e-5, "sequence {i} (k = {k}): differs by {diff} m, moves {moved} m");
+        }
+        // Another k for one sequence changes that sequence's prediction and no other's.
+        let other = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0));
+        let by_sequence: Vec<f64> = (0..3).map(|i| (other.get(i) - together.get(i)).abs().max().double_value(&[])).collect();
+        assert!(by_sequence[1] > 1e-4 && by_sequence[0] < 1e-6 && by_sequence[2] < 1e-6, "{by_sequence:?}");
+    }
 }
