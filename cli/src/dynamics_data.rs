@@ -34,6 +34,20 @@ impl ParticleSource {
     }
 }
 
+/// The push-phase selection in words (see `EpisodeData::push_phase`), for messages and tables.
+pub fn push_band_text(band_m: f32) -> String {
+    format!("tools within {:.0} mm of their lowest height in the episode", band_m * 1000.0)
+}
+
+/// `--push-band-m`: a positive height in metres.
+pub fn check_push_band(band_m: f32) -> Result<f32, CliError> {
+    if band_m.is_finite() && band_m > 0.0 {
+        Ok(band_m)
+    } else {
+        Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {band_m}")))
+    }
+}
+
 /// A step is paired with a tactile frame at most this far from its stamp.
 const PAIR_NS: i64 = 20_000_000;
 

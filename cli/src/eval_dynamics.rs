@@ -14,7 +14,7 @@ use robopack_model::dynamics::sample_physics0;
 use robopack_model::metrics::{chamfer, emd, mean_ci95, mse};
 use robopack_model::training;
 
-use crate::dynamics_data::{load_episodes, ParticleSource};
+use crate::dynamics_data::{load_episodes, push_band_text, ParticleSource};
 use crate::CliError;
 
 pub struct EvalArgs {
@@ -95,18 +95,19 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
     let mut in_order: Vec<(String, Vec<Scored>)> = Vec::new();
     for (ci, ckpt) in args.checkpoints.iter().enumerate() {
         let (model, meta) = training::load(ckpt, tch::Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
+        // Every model is scored on the same steps (the windows must match for the paired
+        // differences and the static reference): the cache holds the selected steps.
+        let band = *selection.get_or_insert(meta.train.push_band_m);
         let tactile = meta.tactile_checkpoint.clone();
         if !episodes_cache.contains_key(&tactile) {
             let eps = load_episodes(&args.bags, std::path::Path::new(&tactile), args.source, "eval-dynamics")?;
+            let eps = match band {
+                Some(band) => eps.iter().map(|e| e.push_phase(band)).collect(),
+                None => eps,
+            };
             episodes_cache.insert(tactile.clone(), eps);
         }
-        // Every model is scored on the same steps (the windows must match for the paired
-        // differences and the static reference).
-        let band = *selection.get_or_insert(meta.train.push_band_m);
-        let episodes = &match band {
-            Some(band) => episodes_cache[&tactile].iter().map(|e| e.push_phase(band)).collect(),
-            None => episodes_cache[&tactile].clone(),
-        };
+        let episodes = &episodes_cache[&tactile];
         let len = meta.train.sequence_len;
         window_len = len;
         if args.history + 1 >= len {
@@ -116,7 +117,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         let all = windows(episodes, len, len);
         if all.is_empty() {
             let steps = match band {
-                Some(b) => format!("push-phase steps (tools within {:.0} mm of their lowest; --all-steps scores every step)", b * 1000.0),
+                Some(b) => format!("push-phase steps ({}; --all-steps scores every step)", push_band_text(b)),
                 None => "steps".to_string(),
             };
             return Err(CliError::Usage(format!("no episode under --bags has {len} {steps}")));
@@ -195,7 +196,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             args.history,
             window_len,
             match selection.flatten() {
-                Some(band) => format!("the push phases (tools within {:.0} mm of their lowest height in the episode)", band * 1000.0),
+                Some(band) => format!("the push phases ({})", push_band_text(band)),
                 None => "every recorded step".to_string(),
             }
         );

@@ -555,10 +555,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             device,
         } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            if !all_steps && !(push_band_m.is_finite() && push_band_m > 0.0) {
-                return Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {push_band_m}")));
-            }
-            let push_band_m = (!all_steps).then_some(push_band_m);
+            let push_band_m = if all_steps { None } else { Some(dynamics_data::check_push_band(push_band_m)?) };
             let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
@@ -585,10 +582,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         }
         Command::EvalDynamics { ckpt, bags, ground_truth, history, push_band_m, all_steps, physics_reset, output, threads } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            if let Some(b) = push_band_m.filter(|b| !(b.is_finite() && *b > 0.0)) {
-                return Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {b}")));
-            }
-            let selection = if all_steps { Some(None) } else { push_band_m.map(Some) };
+            let selection = if all_steps { Some(None) } else { push_band_m.map(dynamics_data::check_push_band).transpose()?.map(Some) };
             let table = eval_dynamics::evaluate(&eval_dynamics::EvalArgs { checkpoints: ckpt, bags, source, history, output: output.clone(), threads, selection, physics_reset })?;
             print!("{table}");
             if let Some(p) = output {

@@ -10,7 +10,7 @@ use std::time::Instant;
 use robopack_model::dynamics::DynamicsConfig;
 use robopack_model::training::{self, Dynamics, DynamicsCheckpointMeta, Plateau, Rng, TrainConfig};
 
-use crate::dynamics_data::{load_episodes, ParticleSource};
+use crate::dynamics_data::{load_episodes, push_band_text, ParticleSource};
 use crate::plot::{log_plot_png, Series};
 use crate::CliError;
 
@@ -68,14 +68,14 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     }
     let tactile = args.tactile_checkpoint.clone().unwrap_or_else(|| default_tactile_checkpoint(&args.task));
     let mut episodes = load_episodes(&args.bags, &tactile, args.source, "train")?;
-    let mut selection = String::new();
+    // What the push-phase selection kept, for the log and for a too-short error.
+    let mut kept = String::new();
     if let Some(band) = args.train.push_band_m {
         let before: usize = episodes.iter().map(|e| e.steps.len()).sum();
         episodes = episodes.iter().map(|e| e.push_phase(band)).collect();
         let after: usize = episodes.iter().map(|e| e.steps.len()).sum();
-        selection = format!("push phases only (tools within {:.0} mm of their lowest): {after} of {before} steps", band * 1000.0);
-        eprintln!("[train] {selection}");
-        selection = format!(" after keeping the {selection}; --all-steps keeps every step");
+        kept = format!("push phases only ({}): {after} of {before} steps", push_band_text(band));
+        eprintln!("[train] {kept}");
     }
     if episodes.len() < 2 {
         return Err(CliError::Usage(format!("{} episode(s) found; need at least 2 to hold one out for validation", episodes.len())));
@@ -89,7 +89,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let validation: Vec<usize> = (0..episodes.len()).filter(|i| i % every == every - 1).collect();
     let (train_w, val_w) = training::split_windows(&episodes, &validation, &args.train);
     if train_w.is_empty() || val_w.is_empty() {
-        return Err(CliError::Usage(format!("episodes too short for {}-step sequences ({} training, {} validation windows){selection}", args.train.sequence_len, train_w.len(), val_w.len())));
+        return Err(CliError::Usage(format!("episodes too short for {}-step sequences ({} training, {} validation windows){}", args.train.sequence_len, train_w.len(), val_w.len(), if kept.is_empty() { String::new() } else { format!(" after keeping the {kept}; --all-steps keeps every step") })));
     }
     let stem = &args.output;
     let (model, mut meta) = if args.resume {

@@ -61,7 +61,7 @@ impl EpisodeData {
     /// lowest value in the episode. Everything the recorded episodes do above that (lifting,
     /// travelling to the next push, descending) cannot move the objects and is dropped, so that a
     /// step of history is a step of pushing, as in the paper's data (its box-pushing trajectories
-    /// take about 20 steps a push; our scripted episodes spend ~80% of their 10 Hz steps in
+    /// take about 20 steps a push; our scripted episodes spend ~62% of their 10 Hz steps in
     /// transit). Where a transit is cut out, one step joins the end of a push to the start of the
     /// next: the tools jump and the objects stay, and the models see that as one large action.
     pub fn push_phase(&self, band_m: f32) -> EpisodeData {

@@ -122,32 +122,18 @@ pub fn predict_sequence(model: &Dynamics, batch: &SequenceBatch, k: usize, no_ta
 /// vectors when `Some` (the estimated particles are kept): with `physics0` it measures what the
 /// estimated physics is worth to the prediction.
 pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor, physics: Option<&Tensor>) -> (Tensor, Tensor) {
-    let l = batch.objects.size()[1] as usize;
-    let codes = if no_tactile { batch.codes.zeros_like() } else { batch.codes.shallow_clone() };
-    let mut state = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
-    let mut out = Vec::with_capacity(l - 1);
-    for s in 1..=k.min(l - 1) {
-        let (tp, tn) = (batch.tools.select(1, s as i64 - 1), batch.tools.select(1, s as i64));
-        let (cp, cn) = (codes.select(1, s as i64 - 1), codes.select(1, s as i64));
-        state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
-        out.push(state.objects.shallow_clone());
-    }
-    let physics = physics.map(|p| p.shallow_clone()).unwrap_or(state.physics);
-    let mut current = state.objects.shallow_clone();
-    for s in k + 1..l {
-        current = model.predictor.step(&current, &physics, &batch.tools.select(1, s as i64 - 1), &batch.tools.select(1, s as i64));
-        out.push(current.shallow_clone());
-    }
-    (Tensor::stack(&out, 1), physics)
+    let b = batch.objects.size()[0] as usize;
+    predict_sequence_per_k(model, batch, &vec![k; b], no_tactile, physics0, physics)
 }
 
 /// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch with a history
 /// length per sequence (`ks[i]` for sequence `i`, as the paper draws it). At each step the
 /// sequences still in their history go through the estimator and the others through the
 /// predictor with the physics their estimate ended on, each as one sub-batch (index_select /
-/// index_copy), so the cost stays one network pass per sequence and step. With every `ks[i]`
-/// equal this is [`predict_sequence`].
-pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor) -> Tensor {
+/// index_copy), so the cost stays one network pass per sequence and step. `given`, when
+/// `Some`, replaces the estimated physics for the predictor (see [`predict_sequence_with`]).
+/// Returns the predictions and the physics vectors the predictor was given (or would have been).
+pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>) -> (Tensor, Tensor) {
     let (b, l) = (batch.objects.size()[0], batch.objects.size()[1] as usize);
     assert_eq!(ks.len() as i64, b, "one history length per sequence");
     let o = model.layout.objects;
@@ -174,17 +160,23 @@ pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usi
         }
         if !pred.is_empty() {
             let idx = Tensor::from_slice(&pred).to_device(device);
-            let next = model.predictor.step(&objects.index_select(0, &idx), &physics.index_select(0, &idx), &tp.index_select(0, &idx), &tn.index_select(0, &idx));
+            let for_predictor = given.unwrap_or(&physics).index_select(0, &idx);
+            let next = model.predictor.step(&objects.index_select(0, &idx), &for_predictor, &tp.index_select(0, &idx), &tn.index_select(0, &idx));
             objects = objects.index_copy(0, &idx, &next);
         }
         out.push(objects.shallow_clone());
     }
-    Tensor::stack(&out, 1)
+    (Tensor::stack(&out, 1), given.map(|g| g.shallow_clone()).unwrap_or(physics))
 }
 
 /// MSE of the object particles over steps 1..L, in m^2.
 pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor) -> Tensor {
-    let (pred, _) = predict_sequence(model, batch, k, no_tactile, physics0);
+    sequence_loss_per_k(model, batch, &vec![k; batch.objects.size()[0] as usize], no_tactile, physics0)
+}
+
+/// [`sequence_loss`] with a history length per sequence (what training draws).
+pub fn sequence_loss_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor) -> Tensor {
+    let (pred, _) = predict_sequence_per_k(model, batch, ks, no_tactile, physics0, None);
     let l = batch.objects.size()[1];
     pred.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean)
 }
@@ -297,8 +289,7 @@ pub fn train_epoch(
         // The history length k ~ U(0, L-1) per sequence (paper A.2).
         let ks: Vec<usize> = chunk.iter().map(|_| rng.below(cfg.sequence_len)).collect();
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
-        let l = batch.objects.size()[1];
-        let loss = predict_sequence_per_k(model, &batch, &ks, cfg.no_tactile, &physics0).mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean);
+        let loss = sequence_loss_per_k(model, &batch, &ks, cfg.no_tactile, &physics0);
         opt.backward_step(&loss);
         total += loss.double_value(&[]) * 1e6;
         progress(i + 1, batches.len(), total / (i + 1) as f64);
@@ -362,7 +353,7 @@ mod tests {
         let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
         let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
         let ks = [0usize, 7, 3];
-        let together = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &ks, false, &physics0));
+        let (together, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &ks, false, &physics0, None));
         assert_eq!(together.size(), [3, 9, 20, 3]);
         for (i, &k) in ks.iter().enumerate() {
             let one = SequenceBatch::new(&eps, &windows[i..i + 1], 10, Device::Cpu);
@@ -372,7 +363,7 @@ mod tests {
             assert!(moved > 1e-3 && diff < 1e-5, "sequence {i} (k = {k}): differs by {diff} m, moves {moved} m");
         }
         // Another k for one sequence changes that sequence's prediction and no other's.
-        let other = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0));
+        let (other, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0, None));
         let by_sequence: Vec<f64> = (0..3).map(|i| (other.get(i) - together.get(i)).abs().max().double_value(&[])).collect();
         assert!(by_sequence[1] > 1e-4 && by_sequence[0] < 1e-6 && by_sequence[2] < 1e-6, "{by_sequence:?}");
     }
