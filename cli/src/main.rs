@@ -178,6 +178,10 @@ enum Command {
         /// Width of every MLP (the paper: 150).
         #[arg(long, default_value_t = 150)]
         hidden_dim: i64,
+        /// The physics LSTM pools the object's own nodes only (the network of checkpoints
+        /// written before the tool summary was added to its input).
+        #[arg(long)]
+        lstm_objects_only: bool,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// libtorch intra-op threads.
@@ -550,6 +554,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             push_band_m,
             all_steps,
             hidden_dim,
+            lstm_objects_only,
             seed,
             threads,
             device,
@@ -571,6 +576,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 device,
                 train,
                 hidden_dim,
+                lstm_tool_input: !lstm_objects_only,
                 threads,
             };
             let r = train_dynamics::train(&args)?;

@@ -29,6 +29,8 @@ pub struct TrainArgs {
     pub device: String,
     pub train: TrainConfig,
     pub hidden_dim: i64,
+    /// See [`DynamicsConfig::lstm_tool_input`].
+    pub lstm_tool_input: bool,
     pub threads: i32,
 }
 
@@ -62,7 +64,7 @@ pub struct TrainReport {
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     tch::set_num_threads(args.threads);
     let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
-    let dyn_cfg = dynamics_config(&args.task, args.hidden_dim)?;
+    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, ..dynamics_config(&args.task, args.hidden_dim)? };
     if !(0.0..1.0).contains(&args.validation_fraction) {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }
@@ -95,7 +97,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let (model, mut meta) = if args.resume {
         let (model, meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
         if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m {
-            return Err(CliError::Usage("--resume: the checkpoint's model config, --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
+            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only), --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         (model, meta)
     } else {
@@ -129,7 +131,16 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         layout.nodes(),
         if args.train.no_tactile { "; tactile input zeroed (--no-tactile)" } else { "" }
     );
-    let mut opt = training::optimizer(&model, meta.learning_rate).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
+    let mut opt = training::optimizer(&model, meta.learning_rate);
+    if args.resume {
+        let state = training::optimizer_path(&last_stem(stem));
+        if state.exists() {
+            opt.load(&state).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
+            eprintln!("[train] resuming after epoch {} with Adam's moments from {} ({} updates)", meta.epochs, state.display(), opt.steps());
+        } else {
+            eprintln!("[train] resuming after epoch {}; {} not found (written by an older version): Adam's moments start afresh", meta.epochs, state.display());
+        }
+    }
     let mut plateau = Plateau::new(args.train.plateau_factor, args.train.plateau_patience, meta.best_validation);
     let mut rng = Rng::new(args.train.seed ^ (meta.epochs as u64).wrapping_mul(0x9e37_79b9));
     let start = Instant::now();
@@ -169,6 +180,8 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
             save(stem)?;
         }
         save(&last_stem(stem))?;
+        let state = training::optimizer_path(&last_stem(stem));
+        opt.save(&state).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
         let (tr, va): (Vec<f64>, Vec<f64>) = meta.history.iter().copied().unzip();
         log_plot_png(&curve, &[Series { values: &tr, colour: [30, 90, 200] }, Series { values: &va, colour: [220, 80, 30] }], 640, 400)
             .map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;

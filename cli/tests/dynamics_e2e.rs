@@ -28,7 +28,7 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let (ok, stdout, stderr) = robopack(&args);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("trained 2 epochs"), "{stdout}");
-    for ext in ["safetensors", "json", "loss.png", "last.safetensors", "last.json"] {
+    for ext in ["safetensors", "json", "loss.png", "last.safetensors", "last.json", "last.adam.safetensors"] {
         assert!(stem.with_extension(ext).is_file(), "missing {ext}");
     }
     // Resume from STEM.last: one more epoch, the history grows to 3.
@@ -37,6 +37,8 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     args.extend(["--epochs", "3", "--resume", "-o", &stem_s]);
     let (ok, stdout, stderr) = robopack(&args);
     assert!(ok, "{stdout}\n{stderr}");
+    // Adam's moments continue: 2 epochs x 2 batches were done before.
+    assert!(stderr.contains("with Adam's moments from") && stderr.contains("(4 updates)"), "{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stem.with_extension("last.json")).unwrap()).unwrap();
     assert_eq!(meta["epochs"], 3);
     assert_eq!(meta["history"].as_array().unwrap().len(), 3);

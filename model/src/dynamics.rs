@@ -20,6 +20,12 @@
 //!
 //! The estimator also keeps, per object, an LSTM (2 layers, hidden 150) over the pooled input
 //! features and node states; the physics vector is updated residually `xi <- xi + MLP(h)`.
+//! An object's own nodes carry no touch (their input is the centred offsets, whose mean is zero,
+//! and the physics vector), so with `lstm_tool_input` (the default) the LSTM also gets each
+//! tool's mean input features (displacement, tactile codes at t-1 and t) and mean node states:
+//! the touch reaches the memory directly rather than only through the object's propagated
+//! states. With several objects every object sees the same tool summary (a simplification: it is
+//! not weighted by which object the tool touches; the object's own states tell that).
 //! `xi_0 ~ N(0, 0.1^2)` and the LSTM state starts at zero. The state is an explicit value
 //! ([`EstimatorState`]) the caller keeps and passes back.
 //!
@@ -58,6 +64,11 @@ pub struct DynamicsConfig {
     pub lstm_hidden: i64,
     pub physics_init_std: f64,
     pub activation: Activation,
+    /// The LSTM also sees each tool's pooled input features (its displacement and tactile codes)
+    /// and node states, beside the object's own (see [`Estimator::step`]). Checkpoints written
+    /// before this option read as `false`, the earlier network.
+    #[serde(default)]
+    pub lstm_tool_input: bool,
 }
 
 impl Default for DynamicsConfig {
@@ -78,6 +89,7 @@ impl Default for DynamicsConfig {
             lstm_hidden: 150,
             physics_init_std: 0.1,
             activation: Activation::Relu,
+            lstm_tool_input: true,
         }
     }
 }
@@ -408,7 +420,9 @@ impl Estimator {
         let node_input = 3 + 2 * cfg.tactile_dim + 3 + cfg.physics_dim;
         let net = GraphNet::new(&(p / "net"), cfg, node_input)?;
         let lstm_cfg = nn::RNNConfig { num_layers: cfg.lstm_layers, batch_first: true, ..Default::default() };
-        let lstm = nn::lstm(p / "physics_lstm", node_input + cfg.hidden_dim, cfg.lstm_hidden, lstm_cfg);
+        let per_group = node_input + cfg.hidden_dim;
+        let lstm_input = if cfg.lstm_tool_input { per_group * (1 + layout.tools) } else { per_group };
+        let lstm = nn::lstm(p / "physics_lstm", lstm_input, cfg.lstm_hidden, lstm_cfg);
         let mut physics_head = Mlp::new(
             &(p / "physics_head"),
             &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation },
@@ -436,13 +450,24 @@ impl Estimator {
         let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
         let h = self.net.propagate(&x, &graph, l);
         let objects = self.net.move_objects(&state.objects, &h, l);
-        // Per object: mean input features and mean node states of its points.
-        let (o, p) = (l.objects, l.points);
-        let pool = |t: &Tensor| {
-            let f = t.size()[1];
-            t.view([b, l.nodes(), f]).narrow(1, 0, o * p).view([b, o, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float).view([b * o, f])
+        // Per object: mean input features and mean node states of its points; with
+        // `lstm_tool_input`, also each tool's, the same for every object.
+        let (o, t, p) = (l.objects, l.tools, l.points);
+        let pool = |x: &Tensor| {
+            let f = x.size()[1];
+            x.view([b, l.nodes(), f]).narrow(1, 0, o * p).view([b, o, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float).view([b * o, f])
         };
-        let lstm_in = Tensor::cat(&[pool(&x), pool(&h)], 1);
+        let pool_tools = |x: &Tensor| {
+            let f = x.size()[1];
+            let per_tool = x.view([b, l.nodes(), f]).narrow(1, o * p, t * p).view([b, t, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float);
+            per_tool.view([b, 1, t * f]).expand([b, o, t * f], false).reshape([b * o, t * f])
+        };
+        let mut parts = vec![pool(&x), pool(&h)];
+        if self.cfg.lstm_tool_input {
+            parts.push(pool_tools(&x));
+            parts.push(pool_tools(&h));
+        }
+        let lstm_in = Tensor::cat(&parts, 1);
         let lstm = self.lstm.step(&lstm_in, &state.lstm);
         let top = lstm.h().get(self.cfg.lstm_layers - 1);
         let physics = &state.physics + self.physics_head.forward(&top).view([b, o, self.cfg.physics_dim]);
@@ -600,6 +625,49 @@ mod tests {
 
     /// Tests that draw from libtorch's global generator hold this while they draw, so that a
     /// seeded test sees the same numbers whatever runs beside it.
+    #[test]
+    fn a_config_written_before_the_tool_summary_reads_as_the_earlier_network() {
+        let mut old = serde_json::to_value(DynamicsConfig::default()).unwrap();
+        old.as_object_mut().unwrap().remove("lstm_tool_input");
+        let read: DynamicsConfig = serde_json::from_value(old).unwrap();
+        assert!(!read.lstm_tool_input);
+        assert!(DynamicsConfig::default().lstm_tool_input);
+    }
+
+    #[test]
+    fn with_the_tool_summary_the_physics_feels_touch_the_object_nodes_cannot() {
+        // The tools 1 m from the box: no edge reaches the box's nodes, so its propagated states
+        // are the same whatever the bubbles feel, and without the tool summary so is the physics
+        // update. With it (the default), other tactile codes give another physics vector.
+        let _rng = crate::seeded_torch(31);
+        let (objects, tools_prev, tools_now) = scene(1);
+        let (tools_prev, tools_now) = (tools_prev + 1.0, tools_now + 1.0);
+        let physics0 = sample_physics0(1, 1, 16, 0.1, 3, Device::Cpu);
+        let quiet = Tensor::zeros([1, 40, 5], (Kind::Float, Device::Cpu));
+        let pressed = Tensor::ones([1, 40, 5], (Kind::Float, Device::Cpu));
+        let change = |tool_input: bool| {
+            let vs = nn::VarStore::new(Device::Cpu);
+            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, lstm_tool_input: tool_input, ..Default::default() };
+            let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
+            tch::no_grad(|| {
+                for mut v in vs.trainable_variables() {
+                    let r = v.randn_like() * 0.3;
+                    v.copy_(&r);
+                }
+            });
+            let s0 = est.initial_state(&objects, &physics0);
+            let step = |codes: &Tensor| tch::no_grad(|| est.step(&s0, &TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: codes, codes_now: codes }));
+            let (a, b) = (step(&quiet), step(&pressed));
+            assert!(a.objects.allclose(&b.objects, 0.0, 0.0, false), "no edge reaches the box");
+            let moved = (&a.physics - &physics0).abs().max().double_value(&[]);
+            assert!(moved > 1e-3, "the physics head is non-zero: moved {moved}");
+            (a.physics - b.physics).abs().max().double_value(&[])
+        };
+        assert_eq!(change(false), 0.0);
+        let with = change(true);
+        assert!(with > 1e-3, "touch changed the physics by {with}");
+    }
+
     #[test]
     fn the_folded_propagation_equals_the_literal_one() {
         // The two forms associate the same products differently, so float32 rounding differs:

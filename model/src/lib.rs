@@ -9,6 +9,7 @@
 //! its LSTM physics vectors) and the dynamics predictor; [`data`] and [`training`], sequences
 //! cut from episodes and the joint training loop.
 
+pub mod adam;
 pub mod alloc;
 pub mod data;
 pub mod device;

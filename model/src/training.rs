@@ -5,15 +5,17 @@
 //! object particle positions over all predicted steps. Adam 5e-4, batch 4, and the authors'
 //! reduce-on-plateau schedule (factor 0.8, patience 3) on the validation loss after each epoch.
 //!
-//! Simplifications, stated: k is drawn once per batch (one k for its 4 sequences), and a resumed
-//! run starts Adam's moments afresh (tch does not save optimizer state).
+//! The history length is drawn per sequence ([`predict_sequence_per_k`]). Adam is
+//! [`crate::adam::Adam`], whose moments are saved beside the latest checkpoint
+//! (`STEM.last.adam.safetensors`), so a resumed run continues the same optimisation.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use tch::nn::{self, OptimizerConfig};
+use tch::nn;
 use tch::{Device, Kind, Tensor};
 
+use crate::adam::Adam;
 use crate::data::{windows, EpisodeData, SequenceBatch, Window};
 use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, EstimatorState, Predictor, SceneLayout, TouchStep};
 use crate::ModelError;
@@ -272,7 +274,7 @@ pub type Progress<'a> = dyn FnMut(usize, usize, f64) + 'a;
 /// One pass over the training windows in seeded order; returns the mean training loss (mm^2).
 pub fn train_epoch(
     model: &Dynamics,
-    opt: &mut nn::Optimizer,
+    opt: &mut Adam,
     episodes: &[EpisodeData],
     train_windows: &[Window],
     cfg: &TrainConfig,
@@ -307,8 +309,15 @@ pub fn split_windows(episodes: &[EpisodeData], validation: &[usize], cfg: &Train
 }
 
 /// Adam at `lr` over every variable of the model.
-pub fn optimizer(model: &Dynamics, lr: f64) -> Result<nn::Optimizer, ModelError> {
-    Ok(nn::Adam::default().build(&model.vs, lr)?)
+pub fn optimizer(model: &Dynamics, lr: f64) -> Adam {
+    Adam::new(&model.vs, lr)
+}
+
+/// Where the optimiser state of a checkpoint stem lives: `STEM.adam.safetensors`.
+pub fn optimizer_path(stem: &Path) -> PathBuf {
+    let mut s = stem.as_os_str().to_owned();
+    s.push(".adam.safetensors");
+    PathBuf::from(s)
 }
 
 /// Overall mean of a tensor as f64 (helper for reports).

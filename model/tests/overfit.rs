@@ -39,7 +39,7 @@ fn one_sequence_is_learned_down_to_a_hundredth_of_its_loss() {
     let physics0 = sample_physics0(1, 1, 16, 0.1, 0, Device::Cpu);
     let eval = |k| tch::no_grad(|| sequence_loss(&model, &batch, k, false, &physics0).double_value(&[]));
     let before: f64 = (0..12).map(eval).sum::<f64>() / 12.0;
-    let mut opt = optimizer(&model, 5e-4).unwrap();
+    let mut opt = optimizer(&model, 5e-4);
     let mut rng = Rng::new(1);
     // Adam at the paper's 5e-4, halved every 100 iterations so the last ones settle.
     for i in 0..500 {
