@@ -16,6 +16,7 @@ use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
 use sim::scripted::{run_waypoints, wait, PackingPush, Push};
+use sim::world::SupportFriction;
 
 use crate::CliError;
 
@@ -49,6 +50,16 @@ pub struct CollectArgs {
     /// `None`. Dynamics training data wants them at the step rate (10 Hz = 5 mm steps at the
     /// arm's 5 cm/s) without paying for camera images that often.
     pub ground_truth_rate_hz: Option<f64>,
+    pub support_friction: SupportFriction,
+}
+
+/// `--support-friction`: distributed or contact.
+pub fn parse_support_friction(name: &str) -> Result<SupportFriction, CliError> {
+    match name {
+        "distributed" => Ok(SupportFriction::Distributed),
+        "contact" => Ok(SupportFriction::Contact),
+        other => Err(CliError::Usage(format!("--support-friction must be distributed or contact, got '{other}'"))),
+    }
 }
 
 /// One push aimed at a face of the box: a face chosen at random, a push direction within 25
@@ -93,7 +104,7 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
         let seed = args.seed + i as u64;
         let dir = args.output.join(format!("{}_{}_seed{seed}", scenario.task(), scenario.name()));
         progress(i, args.episodes, &dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default());
-        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz, gt_rate)?;
+        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz, gt_rate, args.support_friction)?;
         written.push(dir);
     }
     progress(args.episodes, args.episodes, "done");
@@ -110,8 +121,9 @@ fn random_packing_push(rng: &mut Rng, ep: &Episode) -> PackingPush {
 }
 
 /// One episode: settle, `pushes` random pushes, settle.
-pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64, ground_truth_rate_hz: f64) -> Result<(), CliError> {
+pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64, ground_truth_rate_hz: f64, support_friction: SupportFriction) -> Result<(), CliError> {
     let mut cfg = EpisodeConfig::new(scenario, seed);
+    cfg.world.support_friction = support_friction;
     cfg.camera_every = (240.0 / camera_rate_hz).round().max(1.0) as u64;
     cfg.ground_truth_every = (240.0 / ground_truth_rate_hz).round().max(1.0) as u64;
     let mut ep = Episode::new(cfg);
@@ -137,4 +149,115 @@ pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize,
     }
     writer.finish().map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
     Ok(())
+}
+
+/// Drops every message (for runs that only look at the world's state).
+struct NullSink;
+
+impl Sink for NullSink {
+    fn emit<M: RosMessage>(&mut self, _topic: &Topic<M>, _stamp: Time, _msg: M) {}
+}
+
+/// How one box moved under a push: translation (mm) and yaw change (degrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushResponse {
+    pub translation_mm: [f64; 2],
+    pub yaw_deg: f64,
+}
+
+/// The box's planar pose change over the first scripted push of episode `seed` (the same push
+/// for every box: the initial pose and the push depend on the seed only), settled for 0.5 s
+/// after it. Sensors are simulated as in `collect` but nothing is written.
+pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: SupportFriction) -> PushResponse {
+    let scenario = Scenario::BoxPushing(box_config);
+    let mut cfg = EpisodeConfig::new(scenario, seed);
+    cfg.world.support_friction = support_friction;
+    cfg.camera_every = u64::MAX;
+    cfg.ground_truth_every = u64::MAX;
+    let mut ep = Episode::new(cfg);
+    let mut rng = Rng::new(seed ^ 0x5eed);
+    let mut sink = NullSink;
+    wait(&mut ep, 24, &mut sink);
+    let before = ep.world().box_pose();
+    let waypoints = random_push(&mut rng, &before).waypoints(&before);
+    run_waypoints(&mut ep, &waypoints, 1200, &mut sink);
+    wait(&mut ep, 120, &mut sink);
+    let after = ep.world().box_pose();
+    let d = after.translation.vector - before.translation.vector;
+    let yaw = (before.rotation.inverse() * after.rotation).euler_angles().2 as f64;
+    PushResponse { translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3], yaw_deg: yaw.to_degrees() }
+}
+
+/// `robopack sim push-response`: each box under the same first push of `seeds` episodes; one
+/// line per box with its mean response and how far it is from the first box's, push by push.
+pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support_friction: SupportFriction) -> Result<String, CliError> {
+    if boxes.is_empty() || seeds == 0 {
+        return Err(CliError::Usage("nothing to run (--seeds 0 or no --boxes)".into()));
+    }
+    let mut by_box: Vec<Vec<PushResponse>> = Vec::new();
+    for (i, b) in boxes.iter().enumerate() {
+        let mut runs = Vec::with_capacity(seeds);
+        for k in 0..seeds {
+            progress(i * seeds + k, boxes.len() * seeds, b.name());
+            runs.push(push_response(*b, seed + k as u64, support_friction));
+        }
+        by_box.push(runs);
+    }
+    progress(boxes.len() * seeds, boxes.len() * seeds, "done");
+    let mean = |v: &mut dyn Iterator<Item = f64>| {
+        let all: Vec<f64> = v.collect();
+        all.iter().sum::<f64>() / all.len().max(1) as f64
+    };
+    let norm = |t: [f64; 2]| (t[0] * t[0] + t[1] * t[1]).sqrt();
+    let mut out = format!(
+        "first push of {seeds} episode(s) from seed {seed}, the same push for every box; support friction {support_friction:?}\n{:<8} {:>14} {:>12} {:>22} {:>18}\n",
+        "box", "|move| (mm)", "|yaw| (deg)", format!("|move - {}| (mm)", boxes[0].name()), format!("|yaw - {}| (deg)", boxes[0].name())
+    );
+    for (b, runs) in boxes.iter().zip(&by_box) {
+        let reference = &by_box[0];
+        out += &format!(
+            "{:<8} {:>14.2} {:>12.2} {:>22.2} {:>18.2}\n",
+            b.name(),
+            mean(&mut runs.iter().map(|r| norm(r.translation_mm))),
+            mean(&mut runs.iter().map(|r| r.yaw_deg.abs())),
+            mean(&mut runs.iter().zip(reference).map(|(r, q)| norm([r.translation_mm[0] - q.translation_mm[0], r.translation_mm[1] - q.translation_mm[1]]))),
+            mean(&mut runs.iter().zip(reference).map(|(r, q)| (r.yaw_deg - q.yaw_deg).abs())),
+        );
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_centre_weight_turns_the_box_more_than_corner_weights_only_with_distributed_support() {
+        // Episode 7002's first push: off-centre, so the box turns as it slides.
+        let corners = push_response(BoxConfig::Box1, 7002, SupportFriction::Contact);
+        let centre = push_response(BoxConfig::Box2, 7002, SupportFriction::Contact);
+        assert!((corners.yaw_deg - centre.yaw_deg).abs() < 0.5, "corner contacts: {corners:?} vs {centre:?}");
+        assert!(corners.yaw_deg.abs() > 2.0, "the push turns the box: {corners:?}");
+        let corners = push_response(BoxConfig::Box1, 7002, SupportFriction::Distributed);
+        let centre = push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed);
+        // Friction under the corners resists turning; under the centre it hardly does.
+        assert!(centre.yaw_deg.abs() > 2.0 * corners.yaw_deg.abs() && (centre.yaw_deg - corners.yaw_deg).abs() > 5.0, "distributed: {corners:?} vs {centre:?}");
+        assert_eq!(push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed), centre, "deterministic");
+    }
+
+    #[test]
+    fn a_cells_load_is_the_shell_share_plus_the_weights_standing_on_it() {
+        let loads = sim::world::support_loads(BoxConfig::Box2);
+        let total: f32 = loads.iter().map(|l| l.1).sum();
+        assert!((total - BoxConfig::Box2.total_mass_kg()).abs() < 1e-5, "{total}");
+        // 6 x 3 cells, x fastest: the box's centre lies on the line between columns 2 and 3 of
+        // the middle row, so the 200 g weight's footprint splits evenly between cells 8 and 9.
+        let shell = sim::scene::BOX_SHELL_MASS_KG / 18.0;
+        let heavy: Vec<usize> = (0..18).filter(|&i| loads[i].1 > shell + 1e-6).collect();
+        assert_eq!(heavy, vec![8, 9], "{loads:?}");
+        assert!((loads[8].1 - shell - 0.1).abs() < 1e-5 && (loads[9].1 - shell - 0.1).abs() < 1e-5);
+        let corners = sim::world::support_loads(BoxConfig::Box1);
+        let heavy: Vec<usize> = (0..18).filter(|&i| corners[i].1 > shell + 1e-6).collect();
+        assert_eq!(heavy, vec![0, 17], "opposite corners: {corners:?}");
+    }
 }

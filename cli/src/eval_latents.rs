@@ -25,7 +25,7 @@ use robopack_model::training;
 use tch::{Device, Tensor};
 
 use crate::dynamics_data::{load_episodes, ParticleSource};
-use crate::plot::{line_plot_png, scatter_png, Series};
+use crate::plot::{line_plot_png, scatter_png, Axes, Series};
 use crate::CliError;
 
 pub struct LatentArgs {
@@ -300,8 +300,14 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     let acc: Vec<f64> = rows.iter().map(|r| r.accuracy).collect();
     let acc_change: Vec<f64> = rows.iter().map(|r| r.accuracy_change).collect();
     let p95: Vec<f64> = rows.iter().map(|r| r.shuffled_p95).collect();
-    let series = [Series { values: &acc, colour: [30, 90, 200] }, Series { values: &acc_change, colour: [44, 160, 44] }, Series { values: &p95, colour: [170, 170, 170] }];
-    line_plot_png(&curve, &series, 0.0, 1.0, Some(chance), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
+    let series = [
+        Series { values: &acc, colour: [30, 90, 200], label: "xi_t" },
+        Series { values: &acc_change, colour: [44, 160, 44], label: "xi_t - xi_0" },
+        Series { values: &p95, colour: [170, 170, 170], label: "shuffled labels, 95th pct" },
+    ];
+    let last = rows.last().map(|r| r.step as f64).unwrap_or(0.0);
+    let axes = Axes { title: "box type from the physics latent", x_label: "history steps", y_label: "accuracy", x_range: (rows.first().map(|r| r.step as f64).unwrap_or(0.0), last) };
+    line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
     let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,shuffled_mean,shuffled_p95,change_norm,norm\n".to_string())
@@ -317,7 +323,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let x: Vec<Vec<f64>> = latents.iter().map(|e| e[s].clone()).collect();
         let pts: Vec<([f64; 2], usize)> = pca2(&x).into_iter().zip(labels.iter().copied()).collect();
         let path = args.output.join(format!("latent_pca_step{s:03}.png"));
-        scatter_png(&path, &pts, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
+        scatter_png(&path, &format!("xi at step {s}"), ["PC 1", "PC 2"], &pts, &classes, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
         files.push(path);
     }
     Ok(LatentReport { rows, majority, folds, classes, episodes: long.len(), files })

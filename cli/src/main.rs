@@ -106,6 +106,10 @@ enum Command {
         /// Rate of the ground-truth particles and poses (/sim/...), Hz; the camera rate by default.
         #[arg(long)]
         ground_truth_rate_hz: Option<f64>,
+        /// How the box rubs on the table: distributed (under its weights) or contact (the
+        /// engine's corner contacts, as before; boxes 1, 2 and 4 then move alike).
+        #[arg(long, default_value = "distributed")]
+        support_friction: String,
     },
     /// Train the tactile autoencoder on recorded bubble frames.
     TrainTactile {
@@ -353,6 +357,20 @@ enum SimCommand {
         #[arg(short, long)]
         output: std::path::PathBuf,
     },
+    /// How each box moves under the same push (the first push of a collect episode): whether
+    /// the box configurations differ in their dynamics, which touch can then tell apart.
+    PushResponse {
+        #[arg(long, value_delimiter = ',', default_value = "box_1,box_2,box_3,box_4")]
+        boxes: Vec<String>,
+        #[arg(long, default_value_t = 7000)]
+        seed: u64,
+        /// Episodes (consecutive seeds) per box.
+        #[arg(long, default_value_t = 8)]
+        seeds: usize,
+        /// distributed or contact (see `collect --support-friction`).
+        #[arg(long, default_value = "distributed")]
+        support_friction: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -513,12 +531,13 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         // These two stop cleanly on a signal themselves (main does not cancel them).
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, node_runtime::shutdown_signal()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
-        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz } => {
+        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction } => {
+            let support_friction = collect::parse_support_friction(&support_friction)?;
             let boxes = boxes
                 .iter()
                 .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
                 .collect::<Result<Vec<_>, _>>()?;
-            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz };
+            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction };
             for dir in collect::collect(&args)? {
                 println!("{}", dir.display());
             }
@@ -626,6 +645,15 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             if let Some(p) = r.overlay {
                 println!("overlay {}", p.display());
             }
+            Ok(())
+        }
+        Command::Sim { command: SimCommand::PushResponse { boxes, seed, seeds, support_friction } } => {
+            let support_friction = collect::parse_support_friction(&support_friction)?;
+            let boxes = boxes
+                .iter()
+                .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
+                .collect::<Result<Vec<_>, _>>()?;
+            print!("{}", collect::push_response_table(&boxes, seed, seeds, support_friction)?);
             Ok(())
         }
         Command::Sim { command: SimCommand::Snapshot { task, scenario, seed, output } } => {

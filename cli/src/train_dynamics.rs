@@ -11,7 +11,7 @@ use robopack_model::dynamics::DynamicsConfig;
 use robopack_model::training::{self, Dynamics, DynamicsCheckpointMeta, Plateau, Rng, TrainConfig};
 
 use crate::dynamics_data::{load_episodes, push_band_text, ParticleSource};
-use crate::plot::{log_plot_png, Series};
+use crate::plot::{log_plot_png, Axes, Series};
 use crate::CliError;
 
 pub struct TrainArgs {
@@ -183,7 +183,9 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         let state = training::optimizer_path(&last_stem(stem));
         opt.save(&state).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
         let (tr, va): (Vec<f64>, Vec<f64>) = meta.history.iter().copied().unzip();
-        log_plot_png(&curve, &[Series { values: &tr, colour: [30, 90, 200] }, Series { values: &va, colour: [220, 80, 30] }], 640, 400)
+        let title = format!("{}{}", args.task, if args.train.no_tactile { " (no tactile)" } else { "" });
+        let axes = Axes { title: &title, x_label: "epoch", y_label: "MSE (mm^2)", x_range: (1.0, tr.len().max(1) as f64) };
+        log_plot_png(&curve, &axes, &[Series { values: &tr, colour: [30, 90, 200], label: "training" }, Series { values: &va, colour: [220, 80, 30], label: "validation" }], 640, 400)
             .map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
         if let Some(m) = args.max_minutes {
             if start.elapsed().as_secs_f64() > m * 60.0 {

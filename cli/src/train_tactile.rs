@@ -16,7 +16,7 @@ use tactile::membrane::{membrane_points, Intrinsics, ParticlePixels};
 use tactile::signal::{point_signals, Normalizer};
 use tch::nn;
 
-use crate::plot::{log_plot_png, Series};
+use crate::plot::{log_plot_png, Axes, Series};
 use crate::CliError;
 
 /// Signals of one episode: both bubbles, every flow frame paired with the depth frame of the same
@@ -135,7 +135,8 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     };
     tactile_ae::save(&vs, &meta, &args.output).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
     let curve = args.output.with_extension("loss.png");
-    log_plot_png(&curve, &[Series { values: &losses, colour: [30, 90, 200] }, Series { values: &held_curve, colour: [220, 80, 30] }], 640, 400)
+    let axes = Axes { title: "tactile autoencoder", x_label: "epoch", y_label: "MSE", x_range: (1.0, losses.len().max(1) as f64) };
+    log_plot_png(&curve, &axes, &[Series { values: &losses, colour: [30, 90, 200], label: "training" }, Series { values: &held_curve, colour: [220, 80, 30], label: "held out" }], 640, 400)
         .map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     Ok(TrainReport { train_rows: train_raw.len(), held_out_rows: test_raw.len(), train_mse, held_out_mse, seconds, curve })
 }

@@ -66,12 +66,65 @@ pub struct WorldConfig {
     pub box_friction: f32,
     pub grip: GripConfig,
     pub controller: ControllerConfig,
+    pub support_friction: SupportFriction,
 }
 
 impl Default for WorldConfig {
     fn default() -> Self {
-        WorldConfig { dt_s: 1.0 / 240.0, table_friction: 0.35, box_friction: 0.4, grip: GripConfig::default(), controller: ControllerConfig::default() }
+        WorldConfig {
+            dt_s: 1.0 / 240.0,
+            table_friction: 0.35,
+            box_friction: 0.4,
+            grip: GripConfig::default(),
+            controller: ControllerConfig::default(),
+            support_friction: SupportFriction::Distributed,
+        }
     }
+}
+
+/// How the pushed box rubs on the table.
+///
+/// A rigid cuboid on a rigid table touches it at its four bottom corners, and how the normal
+/// force splits between them depends only on where the centre of mass is; boxes 1, 2 and 4 (all
+/// centred, ~0.2 kg extra) then slide and turn identically under the same push (measured:
+/// `robopack sim push-response --support-friction contact`). A real cardboard box's floor gives
+/// under its contents, so it presses on the table where the weights sit: two corner weights
+/// resist turning far more than one centre weight (the limit surface of quasi-static pushing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SupportFriction {
+    /// The physics engine's contact friction between the box's bottom and the table.
+    Contact,
+    /// Coulomb friction at a 6 x 3 grid of cells under the box, each loaded by the shell's
+    /// weight spread evenly plus the weights standing on that cell (box 4's loose contents are
+    /// spread evenly: a simplification, they shift). Each cell is a velocity motor toward zero
+    /// slip in the table plane, capped at `mu x load` per axis (a square friction cone, up to
+    /// sqrt 2 too strong for diagonal slip), solved by the engine with the contacts, so cells
+    /// stick as well as slide. `mu` is the two friction coefficients' mean (the engine's
+    /// combine rule), so the total friction is as with `Contact`.
+    Distributed,
+}
+
+/// Cells of the box's floor in [`SupportFriction::Distributed`]: along x, along y.
+pub const SUPPORT_CELLS: [usize; 2] = [6, 3];
+
+/// The load (kg) on each floor cell, x fastest: the shell spread evenly, each fixed weight on
+/// the cells its footprint covers (by overlap area), loose contents spread evenly.
+pub fn support_loads(box_config: BoxConfig) -> Vec<([f32; 2], f32)> {
+    let [hx, hy, _] = BOX_HALF_EXTENTS;
+    let [nx, ny] = SUPPORT_CELLS;
+    let (cw, ch) = (2.0 * hx / nx as f32, 2.0 * hy / ny as f32);
+    let n = (nx * ny) as f32;
+    let even = BOX_SHELL_MASS_KG / n + box_config.loose_contents().iter().map(|l| l.1).sum::<f32>() / n;
+    let mut cells: Vec<([f32; 2], f32)> = (0..ny).flat_map(|j| (0..nx).map(move |i| ([-hx + (i as f32 + 0.5) * cw, -hy + (j as f32 + 0.5) * ch], even))).collect();
+    for (c, half, mass) in box_config.weights() {
+        let area = 4.0 * half * half;
+        for cell in cells.iter_mut() {
+            let ox = ((c[0] + half).min(cell.0[0] + cw / 2.0) - (c[0] - half).max(cell.0[0] - cw / 2.0)).max(0.0);
+            let oy = ((c[1] + half).min(cell.0[1] + ch / 2.0) - (c[1] - half).max(cell.0[1] - ch / 2.0)).max(0.0);
+            cell.1 += mass * ox * oy / area;
+        }
+    }
+    cells
 }
 
 /// A commanded end-effector pose: position and yaw (the gripper points down, as in the paper).
@@ -109,6 +162,9 @@ pub struct World {
     ee_yaw: f32,
     target: EeTarget,
     steps: u64,
+    table: RigidBodyHandle,
+    /// [`SupportFriction::Distributed`]: each floor cell's joint and its point in the box frame.
+    support: Vec<(ImpulseJointHandle, Point3<f32>)>,
 }
 
 const GROUP_TABLE: Group = Group::GROUP_1;
@@ -148,6 +204,7 @@ struct Base {
     grip: ImpulseJointHandle,
     grip_rest: Isometry3<f32>,
     ee_pose: Isometry3<f32>,
+    table: RigidBodyHandle,
 }
 
 fn base(config: &WorldConfig, held_object: &HeldObject, ee_start: &EeTarget) -> Base {
@@ -188,7 +245,7 @@ fn base(config: &WorldConfig, held_object: &HeldObject, ee_start: &EeTarget) -> 
         joint.set_motor_position(axis, 0.0, g.angular_stiffness_nm_rad, g.angular_damping_nm_s_rad);
     }
     let grip = joints.insert(ee, held, joint, true);
-    Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose }
+    Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose, table }
 }
 
 /// The end effector pointing down with `yaw` about the base z axis.
@@ -201,7 +258,7 @@ impl World {
     /// end effector at `ee_start`.
     pub fn box_pushing(config: WorldConfig, box_config: BoxConfig, box_pose_xy_yaw: [f32; 3], ee_start: EeTarget) -> World {
         let mut b = base(&config, &ROD, &ee_start);
-        let (bodies, colliders) = (&mut b.bodies, &mut b.colliders);
+        let (bodies, colliders, joints) = (&mut b.bodies, &mut b.colliders, &mut b.joints);
 
         // Box: a hollow shell with fixed weights (no collisions, mass only) or loose pieces.
         let [hx, hy, hz] = BOX_HALF_EXTENTS;
@@ -218,16 +275,43 @@ impl World {
             ([-hx + w, 0.0, 0.0], [w, hy, hz]),
         ];
         let shell_volume: f32 = walls.iter().map(|(_, h)| 8.0 * h[0] * h[1] * h[2]).sum();
-        for (c, h) in walls {
+        let distributed = config.support_friction == SupportFriction::Distributed;
+        let mut support = Vec::new();
+        for (k, (c, h)) in walls.into_iter().enumerate() {
+            // With distributed support friction the floor slides on the table freely (the
+            // combine rule Min makes the pair's friction 0) and the cells below rub instead.
+            // The side walls' lower edges are level with the floor's: they do not touch the
+            // table then, or their corners would rub as well.
+            let floor = k == 0 && distributed;
+            let friction = if floor { 0.0 } else { config.box_friction };
+            let rule = if floor { CoefficientCombineRule::Min } else { CoefficientCombineRule::Average };
+            let with = if distributed && k > 0 { GROUP_ROD | GROUP_LOOSE } else { GROUP_TABLE | GROUP_ROD | GROUP_LOOSE };
             colliders.insert_with_parent(
                 ColliderBuilder::cuboid(h[0], h[1], h[2])
                     .translation(vector![c[0], c[1], c[2]])
                     .density(BOX_SHELL_MASS_KG / shell_volume)
-                    .friction(config.box_friction)
-                    .collision_groups(InteractionGroups::new(GROUP_BOX, GROUP_TABLE | GROUP_ROD | GROUP_LOOSE)),
+                    .friction(friction)
+                    .friction_combine_rule(rule)
+                    .collision_groups(InteractionGroups::new(GROUP_BOX, with)),
                 box_body,
                 bodies,
             );
+        }
+        if distributed {
+            let mu = 0.5 * (config.table_friction + config.box_friction);
+            for (at, load_kg) in support_loads(box_config) {
+                let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
+                    .local_frame1(Isometry3::identity())
+                    .local_frame2(Isometry3::translation(at[0], at[1], -hz))
+                    .build();
+                for axis in [JointAxis::LinX, JointAxis::LinY] {
+                    joint.set_motor_model(axis, MotorModel::ForceBased);
+                    joint.set_motor_velocity(axis, 0.0, 1.0e4);
+                    joint.set_motor_max_force(axis, mu * load_kg * 9.81);
+                }
+                let handle = joints.insert(b.table, box_body, joint, true);
+                support.push((handle, Point3::new(at[0], at[1], -hz)));
+            }
         }
         for (c, half, mass) in box_config.weights() {
             colliders.insert_with_parent(
@@ -250,7 +334,10 @@ impl World {
             loose.push(h);
         }
         let objects = vec![SimObject::Rigid { body: box_body, half: Vector3::from(BOX_HALF_EXTENTS) }];
-        Self::assemble(config, Some(box_config), b, ROD, objects, loose, ee_start)
+        let mut world = Self::assemble(config, Some(box_config), b, ROD, objects, loose, ee_start);
+        world.support = support;
+        world.place_support_anchors();
+        world
     }
 
     /// A tray of rigid and soft objects in rows, and an object to insert held in the grip.
@@ -333,7 +420,7 @@ impl World {
     }
 
     fn assemble(config: WorldConfig, box_config: Option<BoxConfig>, base: Base, held_object: HeldObject, objects: Vec<SimObject>, loose: Vec<RigidBodyHandle>, ee_start: EeTarget) -> World {
-        let Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose } = base;
+        let Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose, table } = base;
         let params = IntegrationParameters { dt: config.dt_s, ..IntegrationParameters::default() };
         World {
             config,
@@ -360,6 +447,23 @@ impl World {
             ee_yaw: ee_start.yaw_rad,
             target: ee_start,
             steps: 0,
+            table,
+            support: Vec::new(),
+        }
+    }
+
+    /// Puts each support joint's table-side anchor at its cell's current place, so the friction
+    /// force acts at the cell (the joint has no locked axis: the anchors' offset is free, only
+    /// the motors' velocity target matters).
+    fn place_support_anchors(&mut self) {
+        let Some(SimObject::Rigid { body, .. }) = self.objects.first() else { return };
+        let (Some(b), Some(t)) = (self.bodies.get(*body), self.bodies.get(self.table)) else { return };
+        let (box_pose, table_pose) = (*b.position(), *t.position());
+        for (handle, at) in &self.support {
+            let local = table_pose.inverse() * (box_pose * at);
+            if let Some(j) = self.joints.get_mut(*handle) {
+                j.data.set_local_frame1(Isometry3::translation(local.x, local.y, local.z));
+            }
         }
     }
 
@@ -433,6 +537,7 @@ impl World {
         if let Some(ee) = self.bodies.get_mut(self.ee) {
             ee.set_next_kinematic_position(self.ee_pose);
         }
+        self.place_support_anchors();
         self.pipeline.step(
             &self.gravity,
             &self.params,
