@@ -151,13 +151,6 @@ pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize,
     Ok(())
 }
 
-/// Drops every message (for runs that only look at the world's state).
-struct NullSink;
-
-impl Sink for NullSink {
-    fn emit<M: RosMessage>(&mut self, _topic: &Topic<M>, _stamp: Time, _msg: M) {}
-}
-
 /// How one box moved under a push: translation (mm) and yaw change (degrees).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushResponse {
@@ -176,7 +169,7 @@ pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: Support
     cfg.ground_truth_every = u64::MAX;
     let mut ep = Episode::new(cfg);
     let mut rng = Rng::new(seed ^ 0x5eed);
-    let mut sink = NullSink;
+    let mut sink = crate::sim_tools::Discard;
     wait(&mut ep, 24, &mut sink);
     let before = ep.world().box_pose();
     let waypoints = random_push(&mut rng, &before).waypoints(&before);

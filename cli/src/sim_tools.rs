@@ -8,8 +8,8 @@ use sim::scripted::{run_waypoints, PackingPush, Push};
 
 use crate::CliError;
 
-/// Discards messages: the snapshot renders on demand.
-struct Discard;
+/// Discards messages: the snapshot renders on demand; `sim push-response` only reads the world.
+pub(crate) struct Discard;
 impl Sink for Discard {
     fn emit<M: msgs::RosMessage>(&mut self, _: &msgs::topics::Topic<M>, _: msgs::builtin_interfaces::Time, _: M) {}
 }

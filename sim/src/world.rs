@@ -162,9 +162,6 @@ pub struct World {
     ee_yaw: f32,
     target: EeTarget,
     steps: u64,
-    table: RigidBodyHandle,
-    /// [`SupportFriction::Distributed`]: each floor cell's joint and its point in the box frame.
-    support: Vec<(ImpulseJointHandle, Point3<f32>)>,
 }
 
 const GROUP_TABLE: Group = Group::GROUP_1;
@@ -276,7 +273,6 @@ impl World {
         ];
         let shell_volume: f32 = walls.iter().map(|(_, h)| 8.0 * h[0] * h[1] * h[2]).sum();
         let distributed = config.support_friction == SupportFriction::Distributed;
-        let mut support = Vec::new();
         for (k, (c, h)) in walls.into_iter().enumerate() {
             // With distributed support friction the floor slides on the table freely (the
             // combine rule Min makes the pair's friction 0) and the cells below rub instead.
@@ -300,6 +296,8 @@ impl World {
         if distributed {
             let mu = 0.5 * (config.table_friction + config.box_friction);
             for (at, load_kg) in support_loads(box_config) {
+                // No locked axis, so where the table-side anchor sits does not matter: only the
+                // motors' velocity target does, and they act at the cell (frame 2).
                 let mut joint = GenericJointBuilder::new(JointAxesMask::empty())
                     .local_frame1(Isometry3::identity())
                     .local_frame2(Isometry3::translation(at[0], at[1], -hz))
@@ -309,8 +307,7 @@ impl World {
                     joint.set_motor_velocity(axis, 0.0, 1.0e4);
                     joint.set_motor_max_force(axis, mu * load_kg * 9.81);
                 }
-                let handle = joints.insert(b.table, box_body, joint, true);
-                support.push((handle, Point3::new(at[0], at[1], -hz)));
+                joints.insert(b.table, box_body, joint, true);
             }
         }
         for (c, half, mass) in box_config.weights() {
@@ -334,10 +331,7 @@ impl World {
             loose.push(h);
         }
         let objects = vec![SimObject::Rigid { body: box_body, half: Vector3::from(BOX_HALF_EXTENTS) }];
-        let mut world = Self::assemble(config, Some(box_config), b, ROD, objects, loose, ee_start);
-        world.support = support;
-        world.place_support_anchors();
-        world
+        Self::assemble(config, Some(box_config), b, ROD, objects, loose, ee_start)
     }
 
     /// A tray of rigid and soft objects in rows, and an object to insert held in the grip.
@@ -420,7 +414,7 @@ impl World {
     }
 
     fn assemble(config: WorldConfig, box_config: Option<BoxConfig>, base: Base, held_object: HeldObject, objects: Vec<SimObject>, loose: Vec<RigidBodyHandle>, ee_start: EeTarget) -> World {
-        let Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose, table } = base;
+        let Base { bodies, colliders, joints, ee, held, grip, grip_rest, ee_pose, .. } = base;
         let params = IntegrationParameters { dt: config.dt_s, ..IntegrationParameters::default() };
         World {
             config,
@@ -447,23 +441,6 @@ impl World {
             ee_yaw: ee_start.yaw_rad,
             target: ee_start,
             steps: 0,
-            table,
-            support: Vec::new(),
-        }
-    }
-
-    /// Puts each support joint's table-side anchor at its cell's current place, so the friction
-    /// force acts at the cell (the joint has no locked axis: the anchors' offset is free, only
-    /// the motors' velocity target matters).
-    fn place_support_anchors(&mut self) {
-        let Some(SimObject::Rigid { body, .. }) = self.objects.first() else { return };
-        let (Some(b), Some(t)) = (self.bodies.get(*body), self.bodies.get(self.table)) else { return };
-        let (box_pose, table_pose) = (*b.position(), *t.position());
-        for (handle, at) in &self.support {
-            let local = table_pose.inverse() * (box_pose * at);
-            if let Some(j) = self.joints.get_mut(*handle) {
-                j.data.set_local_frame1(Isometry3::translation(local.x, local.y, local.z));
-            }
         }
     }
 
@@ -537,7 +514,6 @@ impl World {
         if let Some(ee) = self.bodies.get_mut(self.ee) {
             ee.set_next_kinematic_position(self.ee_pose);
         }
-        self.place_support_anchors();
         self.pipeline.step(
             &self.gravity,
             &self.params,
