@@ -52,6 +52,10 @@ pub struct ProbeRow {
     /// The same on running statistics of the tactile codes (mean, mean magnitude, peak
     /// magnitude; model-free: is the information in the touch at all?).
     pub accuracy_touch: f64,
+    /// The same on running statistics of the objects' observed motion (model-free, and not an
+    /// input of the estimator during a push: do the boxes respond differently to these pushes
+    /// at all?). See [`motion_stats`].
+    pub accuracy_motion: f64,
     /// Mean and 95th percentile of the probe on `xi_t` with shuffled labels.
     pub shuffled_mean: f64,
     pub shuffled_p95: f64,
@@ -184,6 +188,44 @@ fn pca2(x: &[Vec<f64>]) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// Running statistics of the objects' motion over steps `1..=t`, for every `t` up to `steps`:
+/// the objects' summed centroid travel (mm), their summed absolute turn about the vertical
+/// (degrees, from a 2-D Procrustes fit of the centred points), the tools' travel (mm; steps where
+/// the tools jump more than 2 cm, the joins between push phases, are left out), and the two
+/// ratios: object travel per tool travel and turn per object travel. Row 0 is zeros.
+pub fn motion_stats(ep: &robopack_model::data::EpisodeData, steps: usize) -> Vec<Vec<f64>> {
+    let (o, p) = (ep.layout.objects as usize, ep.layout.points as usize);
+    let centroid = |pts: &[[f32; 3]]| {
+        let n = pts.len().max(1) as f64;
+        pts.iter().fold([0.0f64; 3], |acc, q| [acc[0] + q[0] as f64 / n, acc[1] + q[1] as f64 / n, acc[2] + q[2] as f64 / n])
+    };
+    let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let (mut travel, mut turn, mut tool) = (0.0f64, 0.0f64, 0.0f64);
+    let mut rows = vec![vec![0.0; 5]];
+    for s in 1..=steps.min(ep.steps.len().saturating_sub(1)) {
+        let (a, b) = (&ep.steps[s - 1], &ep.steps[s]);
+        for k in 0..o {
+            let (pa, pb) = (&a.objects[k * p..(k + 1) * p], &b.objects[k * p..(k + 1) * p]);
+            let (ca, cb) = (centroid(pa), centroid(pb));
+            travel += dist(ca, cb) * 1e3;
+            let (mut cross, mut dot) = (0.0f64, 0.0f64);
+            for (qa, qb) in pa.iter().zip(pb) {
+                let (xa, ya) = (qa[0] as f64 - ca[0], qa[1] as f64 - ca[1]);
+                let (xb, yb) = (qb[0] as f64 - cb[0], qb[1] as f64 - cb[1]);
+                cross += xa * yb - ya * xb;
+                dot += xa * xb + ya * yb;
+            }
+            turn += cross.atan2(dot).abs().to_degrees();
+        }
+        let moved = dist(centroid(&a.tools), centroid(&b.tools));
+        if moved < 0.02 {
+            tool += moved * 1e3;
+        }
+        rows.push(vec![travel, turn, tool, travel / (tool + 1.0), turn / (travel + 1.0)]);
+    }
+    rows
+}
+
 /// Ridge on the standardised features' pooled covariance.
 const RIDGE: f64 = 1.0;
 /// Label shuffles per step for the measured chance level.
@@ -211,6 +253,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     // magnitudes, averaged over the bubble points, and the running peak magnitude over points and
     // steps (15-D). What a linear probe gets from touch alone.
     let mut touch_stats: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut motions: Vec<Vec<Vec<f64>>> = Vec::new();
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
         let l = meta.layout;
@@ -254,6 +297,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             tm.push(sums.iter().map(|v| v / s as f64).chain(peaks.iter().copied()).collect());
         }
         touch_stats.push(tm);
+        motions.push(motion_stats(ep, args.steps));
         latents.push(xs);
         memories.push(hs);
     }
@@ -286,6 +330,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             accuracy: cv_accuracy(&x, &labels, classes.len(), &fold_of, RIDGE),
             accuracy_memory: probe(&at_t(&memories)),
             accuracy_touch: probe(&at_t(&touch_stats)),
+            accuracy_motion: probe(&at_t(&motions)),
             accuracy_change: probe(&change),
             shuffled_mean,
             shuffled_p95,
@@ -310,8 +355,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
-    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,shuffled_mean,shuffled_p95,change_norm,norm\n".to_string())
-        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm)))
+    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm\n".to_string())
+        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm)))
         .collect();
     std::fs::write(&csv, text).map_err(|e| CliError::Usage(format!("{}: {e}", csv.display())))?;
     files.push(csv);
@@ -377,5 +422,31 @@ mod tests {
         // Identical features for every sample: nothing to learn.
         let same = vec![vec![1.0, 2.0]; 30];
         assert!(cv_accuracy(&same, &y, 3, &folds, 1e-3) <= 0.34);
+    }
+
+    #[test]
+    fn motion_stats_measure_a_known_slide_and_turn() {
+        use robopack_model::data::{EpisodeData, StepData};
+        use robopack_model::dynamics::SceneLayout;
+        // A square of 4 points that moves 2 mm along x and turns 1 degree per step, pushed by a
+        // tool that moves 4 mm per step; at step 2 the tool jumps 5 cm (a join between pushes).
+        let layout = SceneLayout { objects: 1, tools: 1, points: 4 };
+        let corners = [[0.01f64, 0.01], [-0.01, 0.01], [-0.01, -0.01], [0.01, -0.01]];
+        let step = |s: usize| {
+            let (a, x) = ((s as f64).to_radians(), 0.3 + 0.002 * s as f64);
+            let objects = corners.iter().map(|c| [(x + a.cos() * c[0] - a.sin() * c[1]) as f32, (a.sin() * c[0] + a.cos() * c[1]) as f32, 0.02]).collect();
+            let tool_x = 0.2 + 0.004 * s as f32 + if s >= 2 { 0.05 } else { 0.0 };
+            StepData { stamp_ns: s as i64, objects, tools: vec![[tool_x, 0.0, 0.02]; 4], codes: vec![[0.0; 5]; 4] }
+        };
+        let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=4).map(step).collect() };
+        let rows = motion_stats(&ep, 4);
+        assert_eq!(rows.len(), 5);
+        assert!(rows[0].iter().all(|v| *v == 0.0));
+        let last = &rows[4];
+        assert!((last[0] - 8.0).abs() < 1e-3, "travel {}", last[0]);
+        assert!((last[1] - 4.0).abs() < 1e-3, "turn {}", last[1]);
+        // 3 of the 4 tool steps count (4 mm each); the jump does not.
+        assert!((last[2] - 12.0).abs() < 1e-3, "tool travel {}", last[2]);
+        assert!((last[3] - 8.0 / 13.0).abs() < 1e-4 && (last[4] - 4.0 / 9.0).abs() < 1e-4, "ratios {} {}", last[3], last[4]);
     }
 }

@@ -87,16 +87,18 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let csv = std::fs::read_to_string(probe.join("latent_probe_accuracy.csv")).unwrap();
     let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [0.0, 5.0, 10.0], "{csv}");
-    // Columns: step, accuracy on xi / xi - xi0 / LSTM memory / touch mean, shuffled mean, shuffled
-    // p95, |xi - xi0|, |xi|.
+    // Columns: step, accuracy on xi / xi - xi0 / LSTM memory / touch stats / motion stats,
+    // shuffled mean, shuffled p95, |xi - xi0|, |xi|.
     let share_of_8 = |a: f64| (a * 8.0 - (a * 8.0).round()).abs() < 1e-3;
     for r in &rows {
-        assert!(r[1..7].iter().all(|a| (0.0..=1.0).contains(a)), "{csv}");
-        assert!(share_of_8(r[1]) && share_of_8(r[6]), "{csv}");
+        assert_eq!(r.len(), 10, "{csv}");
+        assert!(r[1..8].iter().all(|a| (0.0..=1.0).contains(a)), "{csv}");
+        // The reference probes report the shuffled mean at step 0 (constant features there).
+        assert!(share_of_8(r[1]) && share_of_8(r[7]) && (r[0] == 0.0 || share_of_8(r[5])), "{csv}");
     }
     // The physics vector starts at xi_0 (no change) and the estimator moves it.
-    assert_eq!(rows[0][7], 0.0, "{csv}");
-    assert!(rows[2][7] > 0.0 && rows[0][8] > 0.0, "{csv}");
+    assert_eq!(rows[0][8], 0.0, "{csv}");
+    assert!(rows[2][8] > 0.0 && rows[0][9] > 0.0, "{csv}");
     for f in ["latent_probe_accuracy.png", "latent_pca_step000.png", "latent_pca_step010.png"] {
         assert!(Path::new(&probe).join(f).is_file(), "missing {f}");
     }

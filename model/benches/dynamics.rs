@@ -9,7 +9,7 @@
 //! Weights are random (seeded): speed does not depend on their values.
 //! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`,
 //! `--checkpoint STEM` (trained weights and their task's scene instead), `--whole`
-//! (also one unchunked rollout), `--system-malloc` (glibc's default mmap/trim thresholds instead
+//! (also one unchunked rollout), `--chunk N` (paths per rollout chunk, default 50), `--system-malloc` (glibc's default mmap/trim thresholds instead
 //! of [`robopack_model::alloc::keep_freed_memory`]).
 
 use std::time::Instant;
@@ -111,12 +111,48 @@ fn main() {
         }
         println!("  estimator step, batch 1: median {:.2} ms over {} runs", median(step_ms.clone()), step_ms.len());
 
+        // The same estimator with its graph network in bfloat16; the LSTM and the physics head,
+        // which carry the memory from step to step, stay float32 (the network pools its node
+        // states in float32 before the LSTM). Compared with float32 along 20 steps of moving
+        // tools and non-zero tactile codes.
+        let mut vs_e16 = nn::VarStore::new(Device::Cpu);
+        let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
+        vs_e16.copy(&vs).unwrap();
+        (vs_e16.root() / "estimator" / "net").bfloat16();
+        let mut step16_ms = Vec::new();
+        for _ in 0..30 {
+            let t = Instant::now();
+            let s = tch::no_grad(|| est16.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+            let _ = s.objects.double_value(&[0, 0, 0]);
+            step16_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
+        let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
+        tch::no_grad(|| {
+            for s in 0..20 {
+                let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
+                let touch = TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] };
+                a = est.step(&a, &touch);
+                b16 = est16.step(&b16, &touch);
+            }
+        });
+        let dp = (&a.objects - &b16.objects).abs();
+        let dxi = (&a.physics - &b16.physics).abs().max().double_value(&[]);
+        let xi_moved = (&a.physics - &physics0).abs().max().double_value(&[]);
+        println!(
+            "  estimator step, batch 1, graph network in bfloat16: median {:.2} ms ({:.1}x); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dxi:.4} (its float32 change: max {xi_moved:.4})",
+            median(step16_ms.clone()),
+            median(step_ms.clone()) / median(step16_ms.clone()),
+            dp.max().double_value(&[]) * 1e3,
+            dp.mean(Kind::Float).double_value(&[]) * 1e3,
+        );
+
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
         // B paths of H steps: the tools move 4 mm per step in a direction per path.
         let dirs = Tensor::rand([b, 1, 1, 3], (Kind::Float, Device::Cpu)) - 0.5;
         let steps = Tensor::arange(h + 1, (Kind::Float, Device::Cpu)).view([1, h + 1, 1, 1]) * 0.004;
         let paths = tools.unsqueeze(1) + dirs * steps;
-        let chunk = 50;
+        let chunk: i64 = args.iter().position(|a| a == "--chunk").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(50);
         let mut roll_s = Vec::new();
         for _ in 0..if quick { 1 } else { runs } {
             let t = Instant::now();
