@@ -9,8 +9,10 @@
 //! Weights are random (seeded): speed does not depend on their values.
 //! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`,
 //! `--checkpoint STEM` (trained weights and their task's scene instead), `--whole`
-//! (also one unchunked rollout), `--chunk N` (paths per rollout chunk, default 50), `--system-malloc` (glibc's default mmap/trim thresholds instead
-//! of [`robopack_model::alloc::keep_freed_memory`]).
+//! (also one unchunked rollout), `--chunk N` (paths per rollout chunk, default 50),
+//! `--lstm-objects-only` (random-weight networks without the tools' summary in the physics LSTM:
+//! the network, and the random draws, of the benchmarks before it), `--system-malloc` (glibc's
+//! default mmap/trim thresholds instead of [`robopack_model::alloc::keep_freed_memory`]).
 
 use std::time::Instant;
 
@@ -42,6 +44,8 @@ fn main() {
     tch::manual_seed(0);
     let quick = args.iter().any(|a| a == "--quick");
     let whole = args.iter().any(|a| a == "--whole");
+    // `--lstm-objects-only`: the random-weight networks without the tools' summary in the LSTM.
+    let objects_only = args.iter().any(|a| a == "--lstm-objects-only");
     let runs: usize = args.iter().position(|a| a == "--runs").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(3);
     let only: Option<String> = args.iter().position(|a| a == "--scene").and_then(|i| args.get(i + 1)).cloned();
     // `--checkpoint STEM`: trained weights and their scene instead of the two random-weight scenes,
@@ -78,7 +82,7 @@ fn main() {
             Some((model, meta)) => (model.vs, meta.dynamics, model.estimator, model.predictor),
             None => {
                 let vs = nn::VarStore::new(Device::Cpu);
-                let cfg = DynamicsConfig::default();
+                let cfg = DynamicsConfig { lstm_tool_input: !objects_only, ..DynamicsConfig::default() };
                 let est = Estimator::new(&(vs.root() / "estimator"), &cfg, layout).unwrap();
                 let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
                 // Untrained heads start at zero (no motion); give them weights so the rollouts
@@ -110,42 +114,6 @@ fn main() {
             step_ms.push(t.elapsed().as_secs_f64() * 1e3);
         }
         println!("  estimator step, batch 1: median {:.2} ms over {} runs", median(step_ms.clone()), step_ms.len());
-
-        // The same estimator with its graph network in bfloat16; the LSTM and the physics head,
-        // which carry the memory from step to step, stay float32 (the network pools its node
-        // states in float32 before the LSTM). Compared with float32 along 20 steps of moving
-        // tools and non-zero tactile codes.
-        let mut vs_e16 = nn::VarStore::new(Device::Cpu);
-        let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
-        vs_e16.copy(&vs).unwrap();
-        (vs_e16.root() / "estimator" / "net").bfloat16();
-        let mut step16_ms = Vec::new();
-        for _ in 0..30 {
-            let t = Instant::now();
-            let s = tch::no_grad(|| est16.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
-            let _ = s.objects.double_value(&[0, 0, 0]);
-            step16_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
-        let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
-        tch::no_grad(|| {
-            for s in 0..20 {
-                let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
-                let touch = TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] };
-                a = est.step(&a, &touch);
-                b16 = est16.step(&b16, &touch);
-            }
-        });
-        let dp = (&a.objects - &b16.objects).abs();
-        let dxi = (&a.physics - &b16.physics).abs().max().double_value(&[]);
-        let xi_moved = (&a.physics - &physics0).abs().max().double_value(&[]);
-        println!(
-            "  estimator step, batch 1, graph network in bfloat16: median {:.2} ms ({:.1}x); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dxi:.4} (its float32 change: max {xi_moved:.4})",
-            median(step16_ms.clone()),
-            median(step_ms.clone()) / median(step16_ms.clone()),
-            dp.max().double_value(&[]) * 1e3,
-            dp.mean(Kind::Float).double_value(&[]) * 1e3,
-        );
 
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
         // B paths of H steps: the tools move 4 mm per step in a direction per path.
@@ -197,5 +165,42 @@ fn main() {
         // The motion the rollout predicts, for scale.
         let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, &[-1], false);
         println!("  predicted motion after {h} steps (float32): mean {:.2} mm, max {:.2} mm", moved.mean(Kind::Float).double_value(&[]) * 1e3, moved.max().double_value(&[]) * 1e3);
+
+        // Last, so that its random draws leave the rollout's paths as before: the same estimator
+        // step with its graph network in bfloat16; the LSTM and the physics head,
+        // which carry the memory from step to step, stay float32 (the network pools its node
+        // states in float32 before the LSTM). Compared with float32 along 20 steps of moving
+        // tools and non-zero tactile codes.
+        let mut vs_e16 = nn::VarStore::new(Device::Cpu);
+        let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
+        vs_e16.copy(&vs).unwrap();
+        (vs_e16.root() / "estimator" / "net").bfloat16();
+        let mut step16_ms = Vec::new();
+        for _ in 0..30 {
+            let t = Instant::now();
+            let s = tch::no_grad(|| est16.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+            let _ = s.objects.double_value(&[0, 0, 0]);
+            step16_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
+        let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
+        tch::no_grad(|| {
+            for s in 0..20 {
+                let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
+                let touch = TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] };
+                a = est.step(&a, &touch);
+                b16 = est16.step(&b16, &touch);
+            }
+        });
+        let dp = (&a.objects - &b16.objects).abs();
+        let dxi = (&a.physics - &b16.physics).abs().max().double_value(&[]);
+        let xi_moved = (&a.physics - &physics0).abs().max().double_value(&[]);
+        println!(
+            "  estimator step, batch 1, graph network in bfloat16: median {:.2} ms ({:.1}x); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dxi:.4} (its float32 change: max {xi_moved:.4})",
+            median(step16_ms.clone()),
+            median(step_ms.clone()) / median(step16_ms.clone()),
+            dp.max().double_value(&[]) * 1e3,
+            dp.mean(Kind::Float).double_value(&[]) * 1e3,
+        );
     }
 }
