@@ -106,13 +106,18 @@ fn main() {
         let state = est.initial_state(&objects, &physics0);
         let codes = Tensor::zeros([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu));
         let tools_now = &tools + 0.004;
-        let mut step_ms = Vec::new();
-        for _ in 0..30 {
-            let t = Instant::now();
-            let s = tch::no_grad(|| est.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
-            let _ = s.objects.double_value(&[0, 0, 0]);
-            step_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        }
+        // 30 timed steps of an estimator from the same state (ms).
+        let time_steps = |e: &Estimator| -> Vec<f64> {
+            (0..30)
+                .map(|_| {
+                    let t = Instant::now();
+                    let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+                    let _ = s.objects.double_value(&[0, 0, 0]);
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect()
+        };
+        let step_ms = time_steps(&est);
         println!("  estimator step, batch 1: median {:.2} ms over {} runs", median(step_ms.clone()), step_ms.len());
 
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
@@ -175,13 +180,7 @@ fn main() {
         let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
         vs_e16.copy(&vs).unwrap();
         (vs_e16.root() / "estimator" / "net").bfloat16();
-        let mut step16_ms = Vec::new();
-        for _ in 0..30 {
-            let t = Instant::now();
-            let s = tch::no_grad(|| est16.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
-            let _ = s.objects.double_value(&[0, 0, 0]);
-            step16_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        }
+        let step16_ms = time_steps(&est16);
         let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
         let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
         tch::no_grad(|| {
