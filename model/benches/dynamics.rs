@@ -126,13 +126,21 @@ fn main() {
         let steps = Tensor::arange(h + 1, (Kind::Float, Device::Cpu)).view([1, h + 1, 1, 1]) * 0.004;
         let paths = tools.unsqueeze(1) + dirs * steps;
         let chunk: i64 = args.iter().position(|a| a == "--chunk").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(50);
-        let mut roll_s = Vec::new();
-        for _ in 0..if quick { 1 } else { runs } {
-            let t = Instant::now();
-            let out = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
-            let _ = out.sum(Kind::Float).double_value(&[]);
-            roll_s.push(t.elapsed().as_secs_f64());
-        }
+        // Timed chunked rollouts of a predictor (s) and the last one's output.
+        let time_rollouts = |p: &Predictor| -> (Vec<f64>, Tensor) {
+            let mut seconds = Vec::new();
+            let mut last = None;
+            for _ in 0..if quick { 1 } else { runs } {
+                let t = Instant::now();
+                let out = tch::no_grad(|| p.rollout_in_chunks(&objects, &physics0, &paths, chunk));
+                let _ = out.sum(Kind::Float).double_value(&[]);
+                seconds.push(t.elapsed().as_secs_f64());
+                last = Some(out);
+            }
+            (seconds, last.expect("at least one run"))
+        };
+        // The float32 output is the reference the other forms are compared with.
+        let (roll_s, reference) = time_rollouts(&pred);
         println!("  predictor rollout {b} x {h} (float32, chunks of {chunk}): median {:.2} s over {} runs", median(roll_s.clone()), roll_s.len());
 
         // The same weights in bfloat16 (AVX512-BF16 / AMX matrix products); positions stay f32.
@@ -140,7 +148,6 @@ fn main() {
         let pred16 = Predictor::new(&(vs16.root() / "predictor"), &cfg, layout).unwrap();
         vs16.copy(&vs).unwrap();
         vs16.bfloat16();
-        let reference = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths, chunk));
         if whole {
             // One unchunked run, to show what chunking buys.
             let t = Instant::now();
@@ -149,16 +156,8 @@ fn main() {
             assert!(all.allclose(&reference, 1e-4, 1e-6, false), "chunked and whole rollouts differ");
             println!("  predictor rollout {b} x {h} (float32, one batch of {b}): {whole_s:.2} s");
         }
-        let mut roll16 = Vec::new();
-        let mut out16 = None;
-        for _ in 0..if quick { 1 } else { runs } {
-            let t = Instant::now();
-            let out = tch::no_grad(|| pred16.rollout_in_chunks(&objects, &physics0, &paths, chunk));
-            let _ = out.sum(Kind::Float).double_value(&[]);
-            roll16.push(t.elapsed().as_secs_f64());
-            out16 = Some(out);
-        }
-        let diff = (out16.unwrap() - &reference).abs();
+        let (roll16, out16) = time_rollouts(&pred16);
+        let diff = (out16 - &reference).abs();
         println!(
             "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 after {h} steps: max {:.3} mm, mean {:.4} mm ({})",
             median(roll16.clone()),
