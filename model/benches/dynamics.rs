@@ -6,13 +6,25 @@
 //! - "ours": box pushing as this project simulates it: 1 box x 20 points + 2 bubbles x 20 = 60 nodes;
 //! - "authors' scale": 2 objects + 2 tools x 20 = 80 nodes with 3892 edges (about the 3750 of the
 //!   authors' box-pushing scene the issue quotes: 329 s rollout, 31.7 ms estimator step).
-//! Weights are random (seeded): speed does not depend on their values.
+//!
+//! Weights are random (seeded), the heads' drawn in +-0.01 ([`HEAD_SCALE`]): the objects then
+//! move about 12 mm in 20 steps, as a push does, and the graph keeps its edges (with +-0.05,
+//! before, they flew 170-430 mm apart and the edge count depended on the draws). Speed does not
+//! depend on the weights' values, but it does on the edge count, which is printed.
 //! Options: `--quick` (40 x 20, one run), `--runs N` (default 3), `--scene ours|authors`,
 //! `--checkpoint STEM` (trained weights and their task's scene instead), `--whole`
 //! (also one unchunked rollout), `--chunk N` (paths per rollout chunk, default 50),
 //! `--lstm-objects-only` (random-weight networks without the tools' summary in the physics LSTM:
 //! the network, and the random draws, of the benchmarks before it), `--system-malloc` (glibc's
-//! default mmap/trim thresholds instead of [`robopack_model::alloc::keep_freed_memory`]).
+//! default mmap/trim thresholds instead of [`robopack_model::alloc::keep_freed_memory`]),
+//! `--unfused` (libtorch ops only, without [`robopack_model::fused`]'s kernels: the form before
+//! them; by default a 40-path float32 rollout and the estimator step are also run unfused, to
+//! measure what the kernels change).
+//! This machine's speed drifts by up to 2x over minutes (a shared virtual machine), so ratios of
+//! timings taken side by side (the estimator steps are interleaved) say more than absolute ones.
+//! The rollout's edge count (mean over its paths and steps) is printed beside the times: with
+//! random weights the objects move far, so it depends on the draws, and times of different
+//! networks compare per edge.
 
 use std::time::Instant;
 
@@ -28,6 +40,9 @@ fn cluster(centres: &[(f32, f32)], size_m: f32) -> Vec<f32> {
         .collect()
 }
 
+/// The range of the random heads' weights.
+const HEAD_SCALE: f64 = 0.01;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -42,6 +57,9 @@ fn main() {
     println!("allocator: {}", if system_malloc { "glibc defaults (--system-malloc)" } else { "freed memory kept (robopack_model::alloc::keep_freed_memory)" });
     tch::set_num_threads(2);
     tch::manual_seed(0);
+    let unfused = args.iter().any(|a| a == "--unfused");
+    robopack_model::fused::set_enabled(!unfused);
+    println!("per-edge kernels: {}", if unfused { "libtorch ops (--unfused)" } else { "fused (robopack_model::fused)" });
     let quick = args.iter().any(|a| a == "--quick");
     let whole = args.iter().any(|a| a == "--whole");
     // `--lstm-objects-only`: the random-weight networks without the tools' summary in the LSTM.
@@ -87,11 +105,13 @@ fn main() {
                 let pred = Predictor::new(&(vs.root() / "predictor"), &cfg, layout).unwrap();
                 // Untrained heads start at zero (no motion); give them weights so the rollouts
                 // move and the bfloat16 comparison means something.
+                // In name order: `variables()` is a hash map, whose order changes from run to
+                // run, and so would the draws (and the rollout's paths and edge counts).
                 tch::no_grad(|| {
-                    for (name, mut v) in vs.variables() {
-                        if name.contains("head") {
-                            let _ = v.uniform_(-0.05, 0.05);
-                        }
+                    let mut heads: Vec<(String, Tensor)> = vs.variables().into_iter().filter(|(name, _)| name.contains("head")).collect();
+                    heads.sort_by(|a, b| a.0.cmp(&b.0));
+                    for (_, mut v) in heads {
+                        let _ = v.uniform_(-HEAD_SCALE, HEAD_SCALE);
                     }
                 });
                 (vs, cfg, est, pred)
@@ -106,19 +126,26 @@ fn main() {
         let state = est.initial_state(&objects, &physics0);
         let codes = Tensor::zeros([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu));
         let tools_now = &tools + 0.004;
-        // 30 timed steps of an estimator from the same state (ms).
-        let time_steps = |e: &Estimator| -> Vec<f64> {
-            (0..30)
-                .map(|_| {
+        // Timed steps of estimators from the same state (ms), interleaved (one step of each in
+        // turn, so that this machine's drift over minutes, up to 2x, falls on all alike), after
+        // 10 untimed rounds (the first calls create libtorch's and oneDNN's kernels for these
+        // shapes). `fused: false` runs the step on libtorch ops only.
+        let time_steps = |variants: &[(&Estimator, bool)]| -> Vec<Vec<f64>> {
+            let mut ms = vec![Vec::new(); variants.len()];
+            for round in 0..110 {
+                for (k, (e, fused)) in variants.iter().enumerate() {
+                    robopack_model::fused::set_enabled(*fused && !unfused);
                     let t = Instant::now();
                     let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
                     let _ = s.objects.double_value(&[0, 0, 0]);
-                    t.elapsed().as_secs_f64() * 1e3
-                })
-                .collect()
+                    if round >= 10 {
+                        ms[k].push(t.elapsed().as_secs_f64() * 1e3);
+                    }
+                }
+            }
+            robopack_model::fused::set_enabled(!unfused);
+            ms
         };
-        let step_ms = time_steps(&est);
-        println!("  estimator step, batch 1: median {:.2} ms over {} runs", median(step_ms.clone()), step_ms.len());
 
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
         // B paths of H steps: the tools move 4 mm per step in a direction per path.
@@ -141,7 +168,37 @@ fn main() {
         };
         // The float32 output is the reference the other forms are compared with.
         let (roll_s, reference) = time_rollouts(&pred);
-        println!("  predictor rollout {b} x {h} (float32, chunks of {chunk}): median {:.2} s over {} runs", median(roll_s.clone()), roll_s.len());
+        // Edges along the rollout: step s's graph is built from the objects after step s - 1
+        // and the tools at s.
+        let edge_steps: i64 = (0..h)
+            .map(|s| {
+                let objs = if s == 0 { objects.expand([b, layout.object_nodes(), 3], false) } else { reference.select(1, s - 1) };
+                radius_graph(&Tensor::cat(&[objs, paths.select(1, s)], 1), cfg.radius_m).num_edges()
+            })
+            .sum();
+        let mean_edges = edge_steps as f64 / (b * h) as f64;
+        println!(
+            "  predictor rollout {b} x {h} (float32, chunks of {chunk}): median {:.2} s over {} runs; {mean_edges:.0} edges per scene and step on average ({:.2} us per scene-step edge)",
+            median(roll_s.clone()),
+            roll_s.len(),
+            median(roll_s.clone()) / edge_steps as f64 * 1e6
+        );
+        if !unfused {
+            // The same rollout on libtorch ops, for the first 40 paths: what the kernels change.
+            let n = b.min(40);
+            robopack_model::fused::set_enabled(false);
+            let t = Instant::now();
+            let plain = tch::no_grad(|| pred.rollout_in_chunks(&objects, &physics0, &paths.narrow(0, 0, n), chunk));
+            let plain_s = t.elapsed().as_secs_f64();
+            robopack_model::fused::set_enabled(true);
+            let d = (&plain - reference.narrow(0, 0, n)).abs();
+            println!(
+                "  the first {n} paths on libtorch ops (float32): {plain_s:.2} s ({:.1}x the fused time per path); positions differ by max {:.2e} mm, mean {:.2e} mm",
+                plain_s / (median(roll_s.clone()) * n as f64 / b as f64),
+                d.max().double_value(&[]) * 1e3,
+                d.mean(Kind::Float).double_value(&[]) * 1e3
+            );
+        }
 
         // The same weights in bfloat16 (AVX512-BF16 / AMX matrix products); positions stay f32.
         let mut vs16 = nn::VarStore::new(Device::Cpu);
@@ -167,7 +224,7 @@ fn main() {
             weights
         );
         // The motion the rollout predicts, for scale.
-        let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, &[-1], false);
+        let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, [-1], false);
         println!("  predicted motion after {h} steps (float32): mean {:.2} mm, max {:.2} mm", moved.mean(Kind::Float).double_value(&[]) * 1e3, moved.max().double_value(&[]) * 1e3);
 
         // Last, so that its random draws leave the rollout's paths as before: the same estimator
@@ -179,7 +236,9 @@ fn main() {
         let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
         vs_e16.copy(&vs).unwrap();
         (vs_e16.root() / "estimator" / "net").bfloat16();
-        let step16_ms = time_steps(&est16);
+        let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false)]);
+        let (step_ms, step16_ms, plain_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()));
+        println!("  estimator step, batch 1 (float32): median {step_ms:.2} ms over {} runs; on libtorch ops only, interleaved with it: {plain_ms:.2} ms ({:.1}x)", steps_ms[0].len(), plain_ms / step_ms);
         let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
         let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
         tch::no_grad(|| {
@@ -194,9 +253,8 @@ fn main() {
         let dxi = (&a.physics - &b16.physics).abs().max().double_value(&[]);
         let xi_moved = (&a.physics - &physics0).abs().max().double_value(&[]);
         println!(
-            "  estimator step, batch 1, graph network in bfloat16: median {:.2} ms ({:.1}x); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dxi:.4} (its float32 change: max {xi_moved:.4})",
-            median(step16_ms.clone()),
-            median(step_ms.clone()) / median(step16_ms.clone()),
+            "  estimator step, batch 1, graph network in bfloat16: median {step16_ms:.2} ms ({:.1}x, interleaved with float32); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dxi:.4} (its float32 change: max {xi_moved:.4})",
+            step_ms / step16_ms,
             dp.max().double_value(&[]) * 1e3,
             dp.mean(Kind::Float).double_value(&[]) * 1e3,
         );

@@ -32,6 +32,9 @@
 //! The first layer of the edge encoder and of the effect MLP is split by input: the parts that
 //! depend on one node only are multiplied once per node and gathered per edge, so per-edge work
 //! starts at the second layer (the same function as a first layer on the concatenated input).
+//! At inference on the CPU (no gradient), the gather-add-activation of those first layers and
+//! the activation-mean into receivers run as [`crate::fused`] kernels instead of separate
+//! libtorch ops; training keeps the autograd ops.
 //!
 //! The heads' last layers start at zero, so an untrained network predicts "no motion" and "no
 //! physics change" rather than a saturated tanh.
@@ -42,6 +45,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, RNN};
 use tch::{Device, Kind, Tensor};
 
+use crate::fused::{self, EdgeBase};
 use crate::graph::{aggregate, radius_graph, Graph};
 use crate::mlp::{Activation, Mlp, MlpConfig};
 use crate::ModelError;
@@ -153,13 +157,33 @@ impl SplitMlp {
         h
     }
 
-    /// The input of the last layer (everything but its matrix product); needs 2+ layers.
-    fn finish_hidden(&self, first: Tensor) -> Tensor {
-        let mut h = self.activation.apply(&first);
-        for l in &self.rest[..self.rest.len() - 1] {
-            h = self.activation.apply(&l.forward(&h));
+    /// The input of the last layer (everything but its matrix product) from the activated first
+    /// layer; needs 2+ layers.
+    fn hidden_from_activated(&self, act: Tensor) -> Tensor {
+        let n = self.rest.len();
+        let (pre, bias) = self.hidden_from_activated_upto(act, n - 1);
+        match n {
+            1 => pre,
+            _ => self.activation.apply_with_bias(pre, bias.as_ref()),
         }
-        h
+    }
+
+    /// The output of layer `l{layers}` before its activation, as (product, bias still to add):
+    /// where [`fused`] applies, each product is taken without its bias and the bias added in
+    /// the pass that activates it (libtorch adds a bias to a bfloat16 product in a pass of its
+    /// own); otherwise the bias is already in and the second value is `None`. `act` itself for
+    /// `layers == 0`.
+    fn hidden_from_activated_upto(&self, act: Tensor, layers: usize) -> (Tensor, Option<Tensor>) {
+        let split = self.rest.first().is_some_and(|l| fused::applies(&l.ws));
+        let mut h = act;
+        for (i, l) in self.rest[..layers].iter().enumerate() {
+            let (y, bias) = if split { (h.linear(&l.ws, None::<&Tensor>), l.bs.as_ref().map(|b| b.shallow_clone())) } else { (l.forward(&h), None) };
+            if i + 1 == layers {
+                return (y, bias);
+            }
+            h = self.activation.apply_with_bias(y, bias.as_ref());
+        }
+        (h, None)
     }
 
     /// `next(last(x))` as one linear map `(W, b)` with `W = W_next W_last`,
@@ -228,6 +252,8 @@ impl GraphNet {
     /// Propagation, written so that per-edge work is as small as the same function allows:
     /// - the edge encoder's last layer and the effect MLP's edge-code part are two linear maps in
     ///   a row, folded into one per-edge product;
+    /// - the first layers' gathers, additions and activation, and the last activation with the
+    ///   mean, are one pass each ([`crate::fused`]) where no gradient is needed;
     /// - the effect MLP's last layer, the mean over incoming edges and the node propagator's
     ///   effect part are linear too, so the mean is taken over the last layer's *input* and the
     ///   folded map applied once per node instead of once per edge (a node without incoming
@@ -239,9 +265,25 @@ impl GraphNet {
             return self.propagate_plain(x, graph, layout, prune_last);
         }
         let kind = self.kind();
-        let (code, edge_first) = self.encode(x, graph);
+        let code = self.node_encoder.forward(&x.to_kind(kind));
+        // The edge encoder: first layer (features inline, node parts gathered), activated.
+        let first = &self.edge_encoder.first;
+        let features = graph.features.to_kind(kind);
+        let edge_act = self.first_activated(
+            EdgeBase::Linear { x: &graph.features, w: &first[0].ws, bias: first[0].bs.as_ref() },
+            || self.edge_encoder.part(0, &features),
+            &self.edge_encoder.part(1, &code),
+            &self.edge_encoder.part(2, &code),
+            &graph.receivers,
+            &graph.senders,
+        );
         let (w_edge, b_edge) = self.edge_encoder.fold_last_into(&self.effect.first[0]);
-        let edge_part = self.edge_encoder.finish_hidden(edge_first).linear(&w_edge, Some(&b_edge));
+        // With the fused kernels the per-edge product goes without its bias, which is added to
+        // the receivers' part instead: every edge's first layer sums both, so the same function
+        // (libtorch's bias pass over the edges costs as much as the first layer's kernel).
+        let bias_per_node = fused::applies(&w_edge);
+        let edge_hidden = self.edge_encoder.hidden_from_activated(edge_act);
+        let edge_part = if bias_per_node { edge_hidden.linear(&w_edge, None::<&Tensor>) } else { edge_hidden.linear(&w_edge, Some(&b_edge)) };
         let (w_eff, b_eff) = self.effect.fold_last_into(&self.node_update.first[1]);
         let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, x.device()));
         let degree = aggregate(&ones, graph);
@@ -250,10 +292,16 @@ impl GraphNet {
         let mut h = code.shallow_clone();
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
-            let (edge_part, receivers, senders) = step_edges(&edge_part, graph, layout, prune_last && step + 1 == steps);
-            let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
-            let hidden = self.effect.finish_hidden(first);
-            let mean_hidden = Tensor::zeros([graph.num_nodes, hidden.size()[1]], (kind, x.device())).index_add(0, &receivers, &hidden) * &inv_degree;
+            let (rows, receivers, senders) = step_edges(graph, layout, prune_last && step + 1 == steps);
+            let act = self.first_activated(
+                EdgeBase::Rows { values: &edge_part, rows: rows.as_ref() },
+                || rows.as_ref().map_or_else(|| edge_part.shallow_clone(), |r| edge_part.index_select(0, r)),
+                &if bias_per_node { self.effect.part(1, &h) + &b_edge } else { self.effect.part(1, &h) },
+                &self.effect.part(2, &h),
+                &receivers,
+                &senders,
+            );
+            let mean_hidden = self.mean_effect_hidden(act, &receivers, &inv_degree, graph.num_nodes);
             // Nodes that receive an effect this step (all but isolated ones; object nodes only in
             // a pruned last step) get the folded bias.
             let has_edge = Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, &receivers, 1.0);
@@ -261,6 +309,41 @@ impl GraphNet {
             h = self.cfg.activation.apply(&update) + h;
         }
         h
+    }
+
+    /// `act(base + a[receivers] + b[senders])`: the fused kernel where it applies (ReLU, CPU, no
+    /// gradient), else the libtorch ops on `base_tensor()`.
+    fn first_activated(&self, base: EdgeBase, base_tensor: impl FnOnce() -> Tensor, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor) -> Tensor {
+        if self.cfg.activation == Activation::Relu {
+            if let Some(out) = fused::gather_add_relu(&base, a, b, receivers, senders) {
+                return out;
+            }
+        }
+        self.cfg.activation.apply(&(base_tensor() + a.index_select(0, receivers) + b.index_select(0, senders)))
+    }
+
+    /// The mean over each node's incoming edges of the effect MLP's last-layer input, given the
+    /// activated first layer `act` `[E, H]` -> `[N, H]`. With ReLU the last activation is fused
+    /// with the mean where the kernel applies.
+    fn mean_effect_hidden(&self, act: Tensor, receivers: &Tensor, inv_degree: &Tensor, num_nodes: i64) -> Tensor {
+        let rest = &self.effect.rest;
+        // The last layer's input before its activation (and its bias when still to add): `act`
+        // itself for 2 layers (already activated; ReLU is idempotent, so the fused mean may
+        // apply it again).
+        let (pre, bias, activated) = match rest.len() {
+            1 => (act, None, true),
+            n => {
+                let (pre, bias) = self.effect.hidden_from_activated_upto(act, n - 1);
+                (pre, bias, false)
+            }
+        };
+        if self.cfg.activation == Activation::Relu {
+            if let Some(mean) = fused::relu_mean_into_receivers(&pre, bias.as_ref(), receivers, inv_degree, num_nodes) {
+                return mean;
+            }
+        }
+        let hidden = if activated { pre } else { self.cfg.activation.apply_with_bias(pre, bias.as_ref()) };
+        Tensor::zeros([num_nodes, hidden.size()[1]], (hidden.kind(), hidden.device())).index_add(0, receivers, &hidden) * inv_degree
     }
 
     /// The node codes and the edge encoder's first layer (split: each node's part once per node,
@@ -285,7 +368,8 @@ impl GraphNet {
         let inv_degree = aggregate(&ones, graph).clamp_min(1.0).reciprocal().to_kind(kind);
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
-            let (edge_part, receivers, senders) = step_edges(&edge_part, graph, layout, prune_last && step + 1 == steps);
+            let (rows, receivers, senders) = step_edges(graph, layout, prune_last && step + 1 == steps);
+            let edge_part = rows.map_or_else(|| edge_part.shallow_clone(), |r| edge_part.index_select(0, &r));
             let first = &edge_part + self.effect.part(1, &h).index_select(0, &receivers) + self.effect.part(2, &h).index_select(0, &senders);
             let effects = self.effect.finish(first);
             let summed = Tensor::zeros([graph.num_nodes, effects.size()[1]], (kind, x.device())).index_add(0, &receivers, &effects);
@@ -320,13 +404,14 @@ impl GraphNet {
 }
 
 /// The edges a propagation step computes: all, or (`to_objects_only`) those ending at an object
-/// node, as (per-edge part, receivers, senders).
-fn step_edges(edge_part: &Tensor, graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Tensor, Tensor, Tensor) {
+/// node, as (which of the graph's edges, `None` for all; receivers; senders).
+fn step_edges(graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Option<Tensor>, Tensor, Tensor) {
     if to_objects_only {
         let keep = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
-        (edge_part.index_select(0, &keep), graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep))
+        let (receivers, senders) = (graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep));
+        (Some(keep), receivers, senders)
     } else {
-        (edge_part.shallow_clone(), graph.receivers.shallow_clone(), graph.senders.shallow_clone())
+        (None, graph.receivers.shallow_clone(), graph.senders.shallow_clone())
     }
 }
 
@@ -410,6 +495,9 @@ pub struct TouchStep<'a> {
 pub struct Estimator {
     net: GraphNet,
     lstm: nn::LSTM,
+    /// The LSTM's weights per layer (`W_ih`, `W_hh`, `b_ih`, `b_hh`, sharing the variables'
+    /// storage), for [`Estimator::lstm_step_direct`].
+    lstm_weights: Vec<[Tensor; 4]>,
     physics_head: Mlp,
     layout: SceneLayout,
     cfg: DynamicsConfig,
@@ -428,7 +516,14 @@ impl Estimator {
             &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation },
         )?;
         physics_head.zero_last_layer();
-        Ok(Estimator { net, lstm, physics_head, layout, cfg: cfg.clone() })
+        let sub = p / "physics_lstm";
+        let lstm_weights = (0..cfg.lstm_layers)
+            .map(|l| {
+                let get = |name: String| sub.get(&name).ok_or_else(|| ModelError::Config(format!("the LSTM has no variable {name}")));
+                Ok([get(format!("weight_ih_l{l}"))?, get(format!("weight_hh_l{l}"))?, get(format!("bias_ih_l{l}"))?, get(format!("bias_hh_l{l}"))?])
+            })
+            .collect::<Result<Vec<_>, ModelError>>()?;
+        Ok(Estimator { net, lstm, lstm_weights, physics_head, layout, cfg: cfg.clone() })
     }
 
     pub fn layout(&self) -> SceneLayout {
@@ -468,10 +563,36 @@ impl Estimator {
             parts.push(pool_tools(&h));
         }
         let lstm_in = Tensor::cat(&parts, 1);
-        let lstm = self.lstm.step(&lstm_in, &state.lstm);
+        let lstm = self.lstm_step_direct(&lstm_in, &state.lstm).unwrap_or_else(|| self.lstm.step(&lstm_in, &state.lstm));
         let top = lstm.h().get(self.cfg.lstm_layers - 1);
         let physics = &state.physics + self.physics_head.forward(&top).view([b, o, self.cfg.physics_dim]);
         EstimatorState { objects, physics, lstm }
+    }
+
+    /// One LSTM step written out per layer (PyTorch's gate order i, f, g, o: `c' = f c + i g`,
+    /// `h' = o tanh(c')`), for inference on the CPU: libtorch's `lstm` op takes about as long for
+    /// this one step of a few rows as the graph network's edge encoder (0.8 ms here, its set-up
+    /// dominating). `None` where gradients are recorded or the weights are not on the CPU: the
+    /// caller runs the op. A test checks the two agree.
+    fn lstm_step_direct(&self, input: &Tensor, state: &nn::LSTMState) -> Option<nn::LSTMState> {
+        let w0 = &self.lstm_weights.first()?[0];
+        if !fused::applies(w0) {
+            return None;
+        }
+        let (h0, c0) = (state.h(), state.c());
+        let (mut hs, mut cs) = (Vec::with_capacity(self.lstm_weights.len()), Vec::with_capacity(self.lstm_weights.len()));
+        let mut x = input.shallow_clone();
+        for (l, [w_ih, w_hh, b_ih, b_hh]) in self.lstm_weights.iter().enumerate() {
+            let (h, c) = (h0.get(l as i64), c0.get(l as i64));
+            let gates = x.linear(w_ih, Some(b_ih)) + h.linear(w_hh, Some(b_hh));
+            let g = gates.chunk(4, 1);
+            let c_new = g[1].sigmoid() * &c + g[0].sigmoid() * g[2].tanh();
+            let h_new = g[3].sigmoid() * c_new.tanh();
+            x = h_new.shallow_clone();
+            hs.push(h_new);
+            cs.push(c_new);
+        }
+        Some(nn::LSTMState((Tensor::stack(&hs, 0), Tensor::stack(&cs, 0))))
     }
 }
 
@@ -626,6 +747,24 @@ mod tests {
     /// Tests that draw from libtorch's global generator hold this while they draw, so that a
     /// seeded test sees the same numbers whatever runs beside it.
     #[test]
+    fn the_written_out_lstm_step_equals_libtorch_s() {
+        let _rng = crate::seeded_torch(44);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 12, ..Default::default() };
+        let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
+        let width = est.lstm_weights[0][0].size()[1];
+        let input = Tensor::randn([3, width], (Kind::Float, Device::Cpu));
+        let state = nn::LSTMState((Tensor::randn([2, 3, 12], (Kind::Float, Device::Cpu)), Tensor::randn([2, 3, 12], (Kind::Float, Device::Cpu))));
+        assert!(est.lstm_step_direct(&input, &state).is_none(), "with gradients: libtorch's op");
+        let (ours, theirs) = tch::no_grad(|| (est.lstm_step_direct(&input, &state).unwrap(), est.lstm.step(&input, &state)));
+        for (a, b) in [(ours.h(), theirs.h()), (ours.c(), theirs.c())] {
+            assert_eq!(a.size(), [2, 3, 12]);
+            assert!(a.allclose(&b, 1e-5, 1e-6, false), "max difference {}", (&a - &b).abs().max());
+            assert!(a.abs().max().double_value(&[]) > 0.05);
+        }
+    }
+
+    #[test]
     fn a_config_written_before_the_tool_summary_reads_as_the_earlier_network() {
         let mut old = serde_json::to_value(DynamicsConfig::default()).unwrap();
         old.as_object_mut().unwrap().remove("lstm_tool_input");
@@ -684,12 +823,18 @@ mod tests {
             tch::no_grad(|| objects.get(0).get(0).copy_(&Tensor::from_slice(&[5.0f32, 5.0, 5.0])));
             let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
             let x = Tensor::randn([2 * l.nodes(), 22], (Kind::Float, Device::Cpu));
-            for prune in [false, true] {
-                let (plain, folded) = (net.propagate_plain(&x, &graph, &l, prune), net.propagate_with(&x, &graph, &l, prune));
+            // With gradients the folded form runs on libtorch ops; without, on the fused kernels.
+            for (prune, grad) in [(false, true), (true, true), (false, false), (true, false)] {
+                let plain = net.propagate_plain(&x, &graph, &l, prune);
+                let runs = fused::runs_on_this_thread();
+                let folded = if grad { net.propagate_with(&x, &graph, &l, prune) } else { tch::no_grad(|| net.propagate_with(&x, &graph, &l, prune)) };
+                // Without gradients: the edge encoder's first layer and its hidden layer's bias
+                // and ReLU, and per step the first layer and the mean (3 steps); none with.
+                assert_eq!(fused::runs_on_this_thread() - runs, if grad { 0 } else { 8 });
                 let scale = plain.abs().max().double_value(&[]);
                 let diff = (&plain - &folded).abs().max().double_value(&[]);
                 worst = worst.max(diff / scale);
-                assert!(scale > 0.1 && diff <= 1e-4 * scale, "seed {seed}, prune {prune}: max diff {diff} at output scale {scale}");
+                assert!(scale > 0.1 && diff <= 1e-4 * scale, "seed {seed}, prune {prune}, grad {grad}: max diff {diff} at output scale {scale}");
             }
         }
         // Over 200 seeds the worst was 8.3e-7 of the scale: the bound leaves 100x for other CPUs.

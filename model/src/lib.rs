@@ -14,6 +14,7 @@ pub mod alloc;
 pub mod data;
 pub mod device;
 pub mod dynamics;
+pub mod fused;
 pub mod graph;
 pub mod metrics;
 pub mod mlp;

@@ -26,6 +26,32 @@ impl Activation {
             Activation::Tanh => x.tanh(),
         }
     }
+
+    /// [`Activation::apply`] on a tensor the caller gives up: in place when nothing needs its
+    /// gradient (inference: no new buffer), else as `apply`.
+    pub fn apply_owned(&self, x: Tensor) -> Tensor {
+        self.apply_with_bias(x, None)
+    }
+
+    /// `act(x + bias)` (bias `[H]` over the last dimension of a 2-D `x`) on a tensor the caller
+    /// gives up: one fused in-place pass for ReLU where [`crate::fused`] applies, else libtorch
+    /// ops (in place without gradients).
+    pub fn apply_with_bias(&self, mut x: Tensor, bias: Option<&Tensor>) -> Tensor {
+        if *self == Activation::Relu && crate::fused::bias_relu_in_place(&mut x, bias) {
+            return x;
+        }
+        let mut x = match bias {
+            Some(b) => x + b,
+            None => x,
+        };
+        if x.requires_grad() {
+            return self.apply(&x);
+        }
+        match self {
+            Activation::Relu => x.relu_(),
+            Activation::Tanh => x.tanh_(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

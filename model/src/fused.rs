@@ -1,0 +1,775 @@
+//! Fused CPU kernels for the graph network's per-edge work at inference (the planner's rollout
+//! and the estimator node's step).
+//!
+//! Per edge and propagation step, the network adds three rows (the edge's own first-layer part
+//! and its receiver's and sender's, gathered), applies the activation, multiplies by one matrix,
+//! applies the activation again and averages into the receiver. As separate libtorch ops that
+//! is two gathers, two additions, two activations and a scatter-add, each reading and writing an
+//! `[E, H]` tensor (hundreds of MB for the planner's 400 paths): measured here with 2 threads,
+//! the elementwise ops took three times as long as the matrix product in bfloat16. These kernels
+//! do the gather-add-activation in one pass (one read of the edge rows, one write) and the
+//! activation-mean in one pass over rows already ordered by receiver, leaving only the matrix
+//! products to libtorch.
+//!
+//! They run only where they compute the same function: on the CPU, for float32 or bfloat16
+//! tensors, ReLU, and when nothing needs a gradient (training keeps the autograd ops). In float32
+//! they add in the same order as the libtorch ops, so the results agree to rounding of the
+//! first layer's inline product; in bfloat16 they add in float32 and round once, where libtorch
+//! rounds after every op, so they differ from the unfused bfloat16 path at bfloat16 precision
+//! (closer to float32). [`set_enabled`] turns them off, for comparisons.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use tch::{Device, Kind, Tensor};
+
+static ENABLED: AtomicBool = AtomicBool::new(true);
+
+/// Turns the fused kernels on (the default) or off process-wide; off, callers fall back to the
+/// libtorch ops. Returns the previous setting.
+pub fn set_enabled(on: bool) -> bool {
+    ENABLED.swap(on, Ordering::SeqCst)
+}
+
+pub fn enabled() -> bool {
+    ENABLED.load(Ordering::SeqCst)
+}
+
+thread_local! {
+    static RUNS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times a fused kernel ran for calls made on this thread (to check that a path uses
+/// them).
+pub fn runs_on_this_thread() -> usize {
+    RUNS.with(|r| r.get())
+}
+
+fn count_run() {
+    RUNS.with(|r| r.set(r.get() + 1));
+}
+
+/// Below this many output numbers one thread does the work: spawning costs more than it saves.
+const PARALLEL_MIN: usize = 1 << 16;
+
+/// An element the kernels read and write: float32, or bfloat16 kept as its 16 bits.
+trait Elem: Copy + Send + Sync + 'static {
+    fn get(self) -> f32;
+    fn put(v: f32) -> Self;
+}
+
+impl Elem for f32 {
+    #[inline(always)]
+    fn get(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn put(v: f32) -> f32 {
+        v
+    }
+}
+
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+struct Bf16(u16);
+
+impl Elem for Bf16 {
+    #[inline(always)]
+    fn get(self) -> f32 {
+        f32::from_bits((self.0 as u32) << 16)
+    }
+    /// Round to nearest, ties to even (as libtorch converts); NaN stays a (quiet) NaN.
+    /// Branch-free, so that loops over rows vectorise.
+    #[inline(always)]
+    fn put(v: f32) -> Bf16 {
+        let bits = v.to_bits();
+        let rounded = (bits.wrapping_add(0x7fff + ((bits >> 16) & 1)) >> 16) as u16;
+        let quiet_nan = ((bits >> 16) | 0x0040) as u16;
+        Bf16(if v.is_nan() { quiet_nan } else { rounded })
+    }
+}
+
+/// ReLU that keeps NaN (as libtorch's does).
+#[inline(always)]
+fn relu(x: f32) -> f32 {
+    if x < 0.0 {
+        0.0
+    } else {
+        x
+    }
+}
+
+/// The first layer's per-edge part of [`gather_add_relu`].
+pub enum EdgeBase<'a> {
+    /// Rows of a per-edge tensor `[E0, H]`; edge `e` reads row `rows[e]` (`[E]`, int64), or row
+    /// `e` without `rows`.
+    Rows { values: &'a Tensor, rows: Option<&'a Tensor> },
+    /// `x w^T + bias` for a narrow per-edge input `x` `[E, K]` and `w` `[H, K]`, computed in the
+    /// kernel (the edge features: K = 4).
+    Linear { x: &'a Tensor, w: &'a Tensor, bias: Option<&'a Tensor> },
+}
+
+/// Whether libtorch records gradients on this thread now (the mode `tch::no_grad` turns off).
+fn grad_mode() -> bool {
+    // SAFETY: sets the thread's grad mode and returns the previous one; set back at once.
+    unsafe {
+        let previous = torch_sys::at_grad_set_enabled(1);
+        torch_sys::at_grad_set_enabled(previous);
+        previous != 0
+    }
+}
+
+/// Whether the kernels take this tensor: they are on, it is a float32 or bfloat16 CPU tensor,
+/// and no result computed from it would need a gradient.
+pub fn applies(t: &Tensor) -> bool {
+    enabled() && matches!(t.kind(), Kind::Float | Kind::BFloat16) && cpu_without_grad(t)
+}
+
+/// On the CPU, and no result computed from it would need a gradient.
+fn cpu_without_grad(t: &Tensor) -> bool {
+    t.device() == Device::Cpu && (!t.requires_grad() || !grad_mode())
+}
+
+/// A contiguous tensor's numbers as a slice (the tensor must outlive it).
+///
+/// # Safety
+/// `t` is contiguous, on the CPU, of the element type `T` stands for, and not written while the
+/// slice lives.
+unsafe fn slice_of<T>(t: &Tensor) -> &[T] {
+    std::slice::from_raw_parts(t.data_ptr() as *const T, t.numel())
+}
+
+/// # Safety
+/// As [`slice_of`], and nothing else reads or writes `t` while the slice lives.
+#[allow(clippy::mut_from_ref)]
+unsafe fn slice_of_mut<T>(t: &Tensor) -> &mut [T] {
+    std::slice::from_raw_parts_mut(t.data_ptr() as *mut T, t.numel())
+}
+
+/// The AVX-512 subsets the kernels' widest versions are compiled for.
+#[cfg(target_arch = "x86_64")]
+fn avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw") && std::arch::is_x86_feature_detected!("avx512vl")
+}
+
+fn threads_for(work: usize) -> usize {
+    if work < PARALLEL_MIN {
+        1
+    } else {
+        (tch::get_num_threads().max(1) as usize).min(8)
+    }
+}
+
+/// `relu(base[e] + a[receivers[e]] + b[senders[e]])` for every edge: `[E, H]` in `a`'s kind.
+/// `a`, `b` `[N, H]` (float32 or bfloat16, the same; for `EdgeBase::Rows` the values too),
+/// `receivers`, `senders` `[E]` int64. `None` where the kernel does not apply (another device or
+/// kind, or a tensor that needs a gradient): the caller uses the libtorch ops.
+///
+/// Panics on an index out of range (the graph's indices are always in range).
+pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor) -> Option<Tensor> {
+    if !enabled() || ![a, b, receivers, senders].into_iter().all(cpu_without_grad) {
+        return None;
+    }
+    let kind = a.kind();
+    if !matches!(kind, Kind::Float | Kind::BFloat16) || b.kind() != kind || receivers.kind() != Kind::Int64 || senders.kind() != Kind::Int64 {
+        return None;
+    }
+    let (n, h) = match (a.size().as_slice(), b.size().as_slice()) {
+        (&[n, h], &[n2, h2]) if n == n2 && h == h2 => (n as usize, h as usize),
+        _ => return None,
+    };
+    let e = receivers.numel();
+    if senders.numel() != e {
+        return None;
+    }
+    // Everything as contiguous tensors kept alive for the slices below.
+    let (a, b, receivers, senders) = (a.contiguous(), b.contiguous(), receivers.contiguous(), senders.contiguous());
+    let prepared = match base {
+        EdgeBase::Rows { values, rows } => {
+            if !cpu_without_grad(values) || values.kind() != kind || values.dim() != 2 || values.size()[1] as usize != h {
+                return None;
+            }
+            if let Some(r) = rows {
+                if !cpu_without_grad(r) || r.kind() != Kind::Int64 || r.numel() != e {
+                    return None;
+                }
+            } else if values.size()[0] as usize != e {
+                return None;
+            }
+            Prepared::Rows { values: values.contiguous(), rows: rows.map(|r| r.contiguous()), count: values.size()[0] as usize }
+        }
+        EdgeBase::Linear { x, w, bias } => {
+            if ![*x, *w].into_iter().chain(*bias).all(cpu_without_grad) || x.dim() != 2 || x.size()[0] as usize != e || w.size() != [h as i64, x.size()[1]] {
+                return None;
+            }
+            if bias.is_some_and(|b| b.numel() != h) {
+                return None;
+            }
+            let k = x.size()[1] as usize;
+            let f32s = |t: &Tensor| t.to_kind(Kind::Float).contiguous();
+            Prepared::Linear { x: f32s(x), w: f32s(w), bias: bias.map(f32s), k }
+        }
+    };
+    let out = Tensor::empty([e as i64, h as i64], (kind, Device::Cpu));
+    // SAFETY: every tensor is contiguous on the CPU, of the element type read (kinds checked
+    // above; the float32 copies made for the linear base), alive until the end of this function;
+    // `out` is new and only written through `o`.
+    unsafe {
+        let (recv, send) = (slice_of::<i64>(&receivers), slice_of::<i64>(&senders));
+        fn base_of<'t, T>(p: &'t Prepared) -> Base<'t, T> {
+            // SAFETY (caller's): the tensors are contiguous CPU tensors of the element type T.
+            unsafe {
+                match p {
+                    Prepared::Rows { values, rows, count } => Base::Rows { rows: rows.as_ref().map(|r| slice_of::<i64>(r)), count: *count, values: slice_of::<T>(values) },
+                    Prepared::Linear { x, w, bias, k } => Base::Linear { x: slice_of::<f32>(x), w: slice_of::<f32>(w), bias: bias.as_ref().map(|b| slice_of::<f32>(b)), k: *k },
+                }
+            }
+        }
+        match kind {
+            Kind::Float => edge_kernel::<f32>(&base_of(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out)),
+            _ => edge_kernel::<Bf16>(&base_of(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out)),
+        }
+    }
+    count_run();
+    Some(out)
+}
+
+/// [`EdgeBase`] as contiguous tensors kept alive while the kernel reads them.
+enum Prepared {
+    Rows { values: Tensor, rows: Option<Tensor>, count: usize },
+    Linear { x: Tensor, w: Tensor, bias: Option<Tensor>, k: usize },
+}
+
+/// The per-edge part as the kernel reads it.
+enum Base<'t, T> {
+    Rows { rows: Option<&'t [i64]>, count: usize, values: &'t [T] },
+    Linear { x: &'t [f32], w: &'t [f32], bias: Option<&'t [f32]>, k: usize },
+}
+
+#[allow(clippy::too_many_arguments)]
+fn edge_kernel<T: Elem>(base: &Base<T>, a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [T]) {
+    let e = recv.len();
+    // The linear part's weights transposed to [K, H], so the inner loops run along H.
+    let wt: Vec<f32> = match base {
+        Base::Linear { w, k, .. } => (0..*k).flat_map(|kk| (0..h).map(move |j| w[j * k + kk])).collect(),
+        Base::Rows { .. } => Vec::new(),
+    };
+    let run = |first: usize, out: &mut [T]| {
+        #[cfg(target_arch = "x86_64")]
+        if avx512() {
+            // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
+            return unsafe { edge_rows_avx512(base, &wt, a, b, recv, send, n, h, first, out) };
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { edge_rows_avx2(base, &wt, a, b, recv, send, n, h, first, out) };
+        }
+        edge_rows(base, &wt, a, b, recv, send, n, h, first, out)
+    };
+    split_rows(out, h, threads_for(e * h), &|t, parts| even_split(e, t, parts), &run);
+}
+
+/// [`edge_rows`] compiled for AVX2 (8 float32 lanes instead of SSE2's 4; no FMA contraction, so
+/// the same numbers).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn edge_rows_avx2<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+    edge_rows(base, wt, a, b, recv, send, n, h, first, out)
+}
+
+/// [`edge_rows`] compiled for AVX-512 (16 lanes, and one instruction for bfloat16's narrowing).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn edge_rows_avx512<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+    edge_rows(base, wt, a, b, recv, send, n, h, first, out)
+}
+
+/// Edges `first..` into `out` (whole rows of `h`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn edge_rows<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+    let mut lin = vec![0.0f32; h];
+    for (i, o) in out.chunks_exact_mut(h).enumerate() {
+        let edge = first + i;
+        let (r, s) = (recv[edge] as usize, send[edge] as usize);
+        assert!(r < n && s < n, "edge {edge}: node index out of range ({r}, {s} of {n})");
+        let (ar, bs) = (&a[r * h..(r + 1) * h], &b[s * h..(s + 1) * h]);
+        match base {
+            Base::Rows { rows, count, values } => {
+                let src = rows.map_or(edge, |rows| rows[edge] as usize);
+                assert!(src < *count, "edge {edge}: row {src} out of range ({count})");
+                let v = &values[src * h..(src + 1) * h];
+                for (((o, v), a), b) in o.iter_mut().zip(v).zip(ar).zip(bs) {
+                    *o = T::put(relu(v.get() + a.get() + b.get()));
+                }
+            }
+            Base::Linear { x, bias, k, .. } => {
+                let xe = &x[edge * k..(edge + 1) * k];
+                match bias {
+                    Some(bias) => lin.copy_from_slice(bias),
+                    None => lin.iter_mut().for_each(|l| *l = 0.0),
+                }
+                for (kk, &xv) in xe.iter().enumerate() {
+                    for (l, w) in lin.iter_mut().zip(&wt[kk * h..(kk + 1) * h]) {
+                        *l += xv * w;
+                    }
+                }
+                for (((o, l), a), b) in o.iter_mut().zip(&lin).zip(ar).zip(bs) {
+                    *o = T::put(relu(l + a.get() + b.get()));
+                }
+            }
+        }
+    }
+}
+
+/// `x <- relu(x + bias)` in place (`x` `[R, H]`, `bias` `[H]`), split over threads: libtorch
+/// adds a bias to a bfloat16 matrix product in a separate pass, and its in-place bfloat16 ReLU
+/// converts through float32: each took about half as long as the product itself here.
+/// Returns false (and leaves `x` alone) where it does not apply (see [`applies`]; `x` must be
+/// contiguous and 2-D, the bias of `x`'s kind or float32), and always while gradients are
+/// recorded.
+pub fn bias_relu_in_place(x: &mut Tensor, bias: Option<&Tensor>) -> bool {
+    // Only without gradient recording: a write through the raw buffer bypasses libtorch's
+    // version counter, which would otherwise catch a buffer saved for a backward pass.
+    if grad_mode() || !applies(x) || !x.is_contiguous() || x.dim() != 2 || bias.is_some_and(|b| !applies(b) || b.numel() as i64 != x.size()[1]) {
+        return false;
+    }
+    let h = x.size()[1] as usize;
+    let bias: Option<Vec<f32>> = bias.map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float).reshape([-1])).unwrap_or_default());
+    if bias.as_ref().is_some_and(|b| b.len() != h) {
+        return false;
+    }
+    // SAFETY: a contiguous CPU tensor of the checked kind, written only through this slice here.
+    unsafe {
+        match x.kind() {
+            Kind::Float => bias_relu_rows(slice_of_mut::<f32>(x), bias.as_deref(), h),
+            _ => bias_relu_rows(slice_of_mut::<Bf16>(x), bias.as_deref(), h),
+        }
+    }
+    count_run();
+    true
+}
+
+fn bias_relu_rows<T: Elem>(values: &mut [T], bias: Option<&[f32]>, h: usize) {
+    let run = |part: &mut [T]| {
+        #[cfg(target_arch = "x86_64")]
+        if avx512() {
+            // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
+            return unsafe { bias_relu_avx512(part, bias, h) };
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { bias_relu_avx2(part, bias, h) };
+        }
+        bias_relu_part(part, bias, h)
+    };
+    let rows = values.len() / h;
+    split_rows(values, h, threads_for(rows * h), &|t, parts| even_split(rows, t, parts), &|_, part: &mut [T]| run(part));
+}
+
+/// [`bias_relu_part`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+unsafe fn bias_relu_avx512<T: Elem>(part: &mut [T], bias: Option<&[f32]>, h: usize) {
+    bias_relu_part(part, bias, h)
+}
+
+/// [`bias_relu_part`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn bias_relu_avx2<T: Elem>(part: &mut [T], bias: Option<&[f32]>, h: usize) {
+    bias_relu_part(part, bias, h)
+}
+
+#[inline(always)]
+fn bias_relu_part<T: Elem>(part: &mut [T], bias: Option<&[f32]>, h: usize) {
+    match bias {
+        Some(bias) => {
+            for row in part.chunks_exact_mut(h) {
+                for (v, b) in row.iter_mut().zip(bias) {
+                    *v = T::put(relu(v.get() + b));
+                }
+            }
+        }
+        None => part.iter_mut().for_each(|v| *v = T::put(relu(v.get()))),
+    }
+}
+
+/// `scale[n] * sum over edges e with receivers[e] == n of relu(y[e] + bias)`, `[num_nodes, H]`
+/// in `y`'s kind; a node without edges gets 0. `y` `[E, H]` (float32 or bfloat16), `receivers`
+/// `[E]` int64 in ascending order (as [`crate::graph::radius_graph`] makes them), `scale` `[N]`
+/// or `[N, 1]`. Sums in float32. `None` where it does not apply (see [`gather_add_relu`]) or the
+/// receivers are not sorted.
+pub fn relu_mean_into_receivers(y: &Tensor, bias: Option<&Tensor>, receivers: &Tensor, scale: &Tensor, num_nodes: i64) -> Option<Tensor> {
+    if !enabled() || ![y, receivers, scale].into_iter().chain(bias).all(cpu_without_grad) {
+        return None;
+    }
+    let kind = y.kind();
+    if !matches!(kind, Kind::Float | Kind::BFloat16) || receivers.kind() != Kind::Int64 || y.dim() != 2 || scale.numel() as i64 != num_nodes {
+        return None;
+    }
+    let (e, h, n) = (y.size()[0] as usize, y.size()[1] as usize, num_nodes as usize);
+    if receivers.numel() != e {
+        return None;
+    }
+    if bias.is_some_and(|b| b.numel() != h) {
+        return None;
+    }
+    let (y, receivers, scale) = (y.contiguous(), receivers.contiguous(), scale.to_kind(Kind::Float).contiguous());
+    let bias: Option<Vec<f32>> = bias.map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float).reshape([-1])).unwrap_or_default());
+    // SAFETY: contiguous CPU tensors of the checked kinds, alive to the end of the function.
+    let recv = unsafe { slice_of::<i64>(&receivers) };
+    if recv.windows(2).any(|w| w[0] > w[1]) || recv.first().is_some_and(|&r| r < 0) || recv.last().is_some_and(|&r| r as usize >= n) {
+        return None;
+    }
+    let out = Tensor::empty([num_nodes, h as i64], (kind, Device::Cpu));
+    unsafe {
+        let scale = slice_of::<f32>(&scale);
+        match kind {
+            Kind::Float => mean_kernel::<f32>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out)),
+            _ => mean_kernel::<Bf16>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out)),
+        }
+    }
+    count_run();
+    Some(out)
+}
+
+fn mean_kernel<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, out: &mut [T]) {
+    let n = scale.len();
+    let run = |first: usize, out: &mut [T]| {
+        #[cfg(target_arch = "x86_64")]
+        if avx512() {
+            // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
+            return unsafe { mean_rows_avx512(y, bias, recv, scale, h, first, out) };
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { mean_rows_avx2(y, bias, recv, scale, h, first, out) };
+        }
+        mean_rows(y, bias, recv, scale, h, first, out)
+    };
+    // Split the nodes so that each part gets about the same number of edges: part t starts at
+    // the receiver of edge E t / parts (non-decreasing in t, as the receivers are sorted).
+    let start = |t: usize, parts: usize| if t == 0 { 0 } else if t >= parts { n } else { (recv[recv.len() * t / parts] as usize).min(n) };
+    split_rows(out, h, threads_for(recv.len() * h), &|t, parts| (start(t, parts), start(t + 1, parts)), &run);
+}
+
+/// [`mean_rows`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn mean_rows_avx2<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+    mean_rows(y, bias, recv, scale, h, first, out)
+}
+
+/// [`mean_rows`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+unsafe fn mean_rows_avx512<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+    mean_rows(y, bias, recv, scale, h, first, out)
+}
+
+/// Nodes `first..` (whole rows of `h` in `out`) with their edges, which are contiguous: the
+/// receivers are sorted.
+#[inline(always)]
+fn mean_rows<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+    let rows = out.len() / h;
+    let mut edge = recv.partition_point(|&r| (r as usize) < first);
+    let mut acc = vec![0.0f32; h];
+    for (i, o) in out.chunks_exact_mut(h).enumerate() {
+        let node = first + i;
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        while edge < recv.len() && recv[edge] as usize == node {
+            let row = &y[edge * h..(edge + 1) * h];
+            match bias {
+                Some(bias) => {
+                    for ((a, v), b) in acc.iter_mut().zip(row).zip(bias) {
+                        *a += relu(v.get() + b);
+                    }
+                }
+                None => {
+                    for (a, v) in acc.iter_mut().zip(row) {
+                        *a += relu(v.get());
+                    }
+                }
+            }
+            edge += 1;
+        }
+        let s = scale[node];
+        for (o, a) in o.iter_mut().zip(&acc) {
+            *o = T::put(a * s);
+        }
+    }
+    debug_assert!(rows == 0 || edge == recv.partition_point(|&r| (r as usize) < first + rows));
+}
+
+/// Rows `[lo, hi)` of part `t` of `parts` equal parts of `rows` rows.
+fn even_split(rows: usize, t: usize, parts: usize) -> (usize, usize) {
+    let per = rows.div_ceil(parts.max(1));
+    ((t * per).min(rows), ((t + 1) * per).min(rows))
+}
+
+/// `work(first_row, rows)` over disjoint row ranges of `out` (rows of `h`) on `threads`
+/// threads; `bounds(t, parts)` gives part `t`'s rows and must partition `0..rows` in order for
+/// any `parts` (the team may be smaller than asked).
+fn split_rows<T: Send>(out: &mut [T], h: usize, threads: usize, bounds: &(dyn Fn(usize, usize) -> (usize, usize) + Sync), work: &(dyn Fn(usize, &mut [T]) + Sync)) {
+    let rows = out.len() / h.max(1);
+    struct Rows<T>(*mut T);
+    // SAFETY: the pointer is only used to make disjoint slices, one per part (below).
+    unsafe impl<T: Send> Sync for Rows<T> {}
+    impl<T> Rows<T> {
+        fn get(&self) -> *mut T {
+            self.0
+        }
+    }
+    let base = Rows(out.as_mut_ptr());
+    team::run(threads, &|t, parts| {
+        let (lo, hi) = bounds(t, parts);
+        assert!(lo <= hi && hi <= rows, "part {t} of {parts}: rows {lo}..{hi} of {rows}");
+        // SAFETY: the parts' ranges are disjoint and inside `out` (bounds partition 0..rows,
+        // checked above), and `out` is borrowed mutably for the whole call.
+        let part = unsafe { std::slice::from_raw_parts_mut(base.get().add(lo * h), (hi - lo) * h) };
+        work(lo, part);
+    });
+}
+
+/// Running work on libtorch's own OpenMP team when there is one: its threads keep spinning for
+/// a while after each of libtorch's parallel ops, so threads of our own, started right after a
+/// matrix product, would share the cores with them (measured here: a kernel on 2 threads of its
+/// own took longer than on 1). `GOMP_parallel` is libgomp's entry point for a parallel region,
+/// looked up in the process (libtorch_cpu loads libgomp); without it, scoped threads.
+mod team {
+    use std::any::Any;
+    use std::ffi::{c_int, c_uint, c_void, CStr};
+    use std::sync::{Mutex, OnceLock};
+
+    type Parallel = unsafe extern "C" fn(unsafe extern "C" fn(*mut c_void), *mut c_void, c_uint, c_uint);
+    type Query = unsafe extern "C" fn() -> c_int;
+
+    struct Omp {
+        parallel: Parallel,
+        thread_num: Query,
+        num_threads: Query,
+    }
+
+    fn omp() -> Option<&'static Omp> {
+        static OMP: OnceLock<Option<Omp>> = OnceLock::new();
+        OMP.get_or_init(|| {
+            let find = |name: &CStr| {
+                // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name only looks a symbol up.
+                let p = unsafe { libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr()) };
+                (!p.is_null()).then_some(p)
+            };
+            let (parallel, thread_num, num_threads) = (find(c"GOMP_parallel")?, find(c"omp_get_thread_num")?, find(c"omp_get_num_threads")?);
+            // SAFETY: libgomp's ABI: `void GOMP_parallel(void (*)(void *), void *, unsigned,
+            // unsigned)` and `int omp_get_thread_num(void)`, `int omp_get_num_threads(void)`.
+            unsafe {
+                Some(Omp {
+                    parallel: std::mem::transmute::<*mut c_void, Parallel>(parallel),
+                    thread_num: std::mem::transmute::<*mut c_void, Query>(thread_num),
+                    num_threads: std::mem::transmute::<*mut c_void, Query>(num_threads),
+                })
+            }
+        })
+        .as_ref()
+    }
+
+    struct Job<'a, F> {
+        f: &'a F,
+        omp: &'a Omp,
+        panic: Mutex<Option<Box<dyn Any + Send>>>,
+    }
+
+    unsafe extern "C" fn trampoline<F: Fn(usize, usize) + Sync>(data: *mut c_void) {
+        // SAFETY: `data` is the `Job` that `run` passed, alive until GOMP_parallel returns.
+        let job = unsafe { &*(data as *const Job<F>) };
+        // SAFETY: called inside the parallel region libgomp runs this function in.
+        let (t, parts) = unsafe { ((job.omp.thread_num)().max(0) as usize, (job.omp.num_threads)().max(1) as usize) };
+        // A panic must not unwind through libgomp's frames: kept, and raised again in `run`.
+        if let Err(p) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (job.f)(t, parts))) {
+            *job.panic.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
+        }
+    }
+
+    /// `f(t, parts)` for `t` in `0..parts`, each on its own thread; `parts <= threads` (1 runs
+    /// on the caller alone).
+    pub fn run<F: Fn(usize, usize) + Sync>(threads: usize, f: &F) {
+        if threads <= 1 {
+            return f(0, 1);
+        }
+        match omp() {
+            Some(omp) => {
+                let job = Job { f, omp, panic: Mutex::new(None) };
+                // SAFETY: the trampoline matches the job's type; the job outlives the region.
+                unsafe { (omp.parallel)(trampoline::<F>, &job as *const Job<F> as *mut c_void, threads as c_uint, 0) };
+                if let Some(p) = job.panic.into_inner().unwrap_or_else(|e| e.into_inner()) {
+                    std::panic::resume_unwind(p);
+                }
+            }
+            None => std::thread::scope(|scope| {
+                for t in 1..threads {
+                    scope.spawn(move || f(t, threads));
+                }
+                f(0, threads);
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ops_first(base: &Tensor, a: &Tensor, b: &Tensor, recv: &Tensor, send: &Tensor) -> Tensor {
+        (base + a.index_select(0, recv) + b.index_select(0, send)).relu()
+    }
+
+    /// Edges of 3 scenes of 7 nodes, every pair: receivers ascending.
+    fn edges() -> (Tensor, Tensor) {
+        let (mut r, mut s) = (Vec::new(), Vec::new());
+        for scene in 0..3i64 {
+            for i in 0..7 {
+                for j in 0..7 {
+                    if i != j && (i + j + scene) % 3 != 0 {
+                        r.push(scene * 7 + i);
+                        s.push(scene * 7 + j);
+                    }
+                }
+            }
+        }
+        (Tensor::from_slice(&r), Tensor::from_slice(&s))
+    }
+
+    #[test]
+    fn the_fused_first_layer_equals_the_libtorch_ops() {
+        let _rng = crate::seeded_torch(41);
+        let (recv, send) = edges();
+        let e = recv.size()[0];
+        let opts = (Kind::Float, Device::Cpu);
+        let (a, b) = (Tensor::randn([21, 9], opts), Tensor::randn([21, 9], opts));
+        let values = Tensor::randn([e, 9], opts);
+        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send).unwrap();
+        // The same order of additions in float32: identical numbers.
+        assert_eq!(got, ops_first(&values, &a, &b, &recv, &send));
+        assert!(got.eq(0.0).any().int64_value(&[]) == 1 && got.gt(0.0).any().int64_value(&[]) == 1, "the ReLU clips some");
+        // Selected rows (the pruned last propagation step).
+        let keep = Tensor::from_slice(&[3i64, 0, 7, 7, 20]);
+        let (r, s) = (recv.index_select(0, &keep), send.index_select(0, &keep));
+        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: Some(&keep) }, &a, &b, &r, &s).unwrap();
+        assert_eq!(got, ops_first(&values.index_select(0, &keep), &a, &b, &r, &s));
+        // The inline linear part (edge features, K = 4).
+        let (x, w, bias) = (Tensor::randn([e, 4], opts), Tensor::randn([9, 4], opts), Tensor::randn([9], opts));
+        let got = gather_add_relu(&EdgeBase::Linear { x: &x, w: &w, bias: Some(&bias) }, &a, &b, &recv, &send).unwrap();
+        let want = ops_first(&x.linear(&w, Some(&bias)), &a, &b, &recv, &send);
+        assert!(got.allclose(&want, 1e-6, 1e-6, false), "{}", (got - want).abs().max());
+        // bfloat16: added in float32 and rounded once, so within one bfloat16 rounding of the
+        // float32 result (relative 2^-8).
+        let bf = |t: &Tensor| t.to_kind(Kind::BFloat16);
+        let got = gather_add_relu(&EdgeBase::Rows { values: &bf(&values), rows: None }, &bf(&a), &bf(&b), &recv, &send).unwrap();
+        assert_eq!(got.kind(), Kind::BFloat16);
+        let want = ops_first(&bf(&values).to_kind(Kind::Float), &bf(&a).to_kind(Kind::Float), &bf(&b).to_kind(Kind::Float), &recv, &send);
+        let err = (got.to_kind(Kind::Float) - &want).abs() - want.abs() * (1.0 / 256.0);
+        assert!(err.max().double_value(&[]) <= 1e-7, "bfloat16 rounding off by {}", err.max());
+    }
+
+    #[test]
+    fn the_fused_mean_equals_index_add_over_the_degree() {
+        let _rng = crate::seeded_torch(42);
+        let (recv, _) = edges();
+        let e = recv.size()[0];
+        // 24 nodes: the last 3 receive nothing and must come out 0.
+        let n = 24;
+        let y = Tensor::randn([e, 11], (Kind::Float, Device::Cpu));
+        let degree = Tensor::zeros([n, 1], (Kind::Float, Device::Cpu)).index_add(0, &recv, &Tensor::ones([e, 1], (Kind::Float, Device::Cpu)));
+        let inv = degree.clamp_min(1.0).reciprocal();
+        let got = relu_mean_into_receivers(&y, None, &recv, &inv, n).unwrap();
+        let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &y.relu()) * &inv;
+        assert!(got.allclose(&want, 1e-6, 1e-7, false), "{}", (&got - &want).abs().max());
+        assert_eq!(got.narrow(0, 21, 3).abs().max().double_value(&[]), 0.0);
+        // With a bias added before the ReLU.
+        let bias = Tensor::randn([11], (Kind::Float, Device::Cpu));
+        let got = relu_mean_into_receivers(&y, Some(&bias), &recv, &inv, n).unwrap();
+        let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &(&y + &bias).relu()) * &inv;
+        assert!(got.allclose(&want, 1e-6, 1e-7, false), "{}", (&got - &want).abs().max());
+        // Unsorted receivers: not this kernel's case.
+        assert!(relu_mean_into_receivers(&y, None, &recv.flip([0]), &inv, n).is_none());
+        // bfloat16 in, float32 sums: within one rounding of the float32 mean of the same inputs.
+        let y16 = y.to_kind(Kind::BFloat16);
+        let got = relu_mean_into_receivers(&y16, None, &recv, &inv, n).unwrap().to_kind(Kind::Float);
+        let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &y16.to_kind(Kind::Float).relu()) * &inv;
+        let err = (&got - &want).abs() - want.abs() * (1.0 / 256.0);
+        assert!(err.max().double_value(&[]) <= 1e-6, "{}", err.max());
+    }
+
+    #[test]
+    fn many_edges_split_over_threads_give_the_one_thread_result() {
+        let _rng = crate::seeded_torch(43);
+        // 200 scenes of 40 nodes, all pairs: 312000 edges x 16, above the parallel threshold.
+        let (b, n) = (200i64, 40i64);
+        let pairs = Tensor::ones([n, n], (Kind::Bool, Device::Cpu)).logical_and(&Tensor::eye(n, (Kind::Bool, Device::Cpu)).logical_not()).nonzero();
+        let offsets = (Tensor::arange(b, (Kind::Int64, Device::Cpu)) * n).view([b, 1]);
+        let recv = (pairs.select(1, 0).view([1, -1]) + &offsets).view([-1]);
+        let send = (pairs.select(1, 1).view([1, -1]) + &offsets).view([-1]);
+        let e = recv.size()[0];
+        let h = 16;
+        let opts = (Kind::Float, Device::Cpu);
+        let (a, bb, values) = (Tensor::randn([b * n, h], opts), Tensor::randn([b * n, h], opts), Tensor::randn([e, h], opts));
+        assert!((e * h) as usize >= PARALLEL_MIN, "{} numbers", e * h);
+        let threads = tch::get_num_threads();
+        tch::set_num_threads(2);
+        let many = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &bb, &recv, &send).unwrap();
+        let inv = Tensor::full([b * n, 1], 1.0 / (n - 1) as f64, opts);
+        let mean = relu_mean_into_receivers(&values, None, &recv, &inv, b * n).unwrap();
+        tch::set_num_threads(threads);
+        assert_eq!(many, ops_first(&values, &a, &bb, &recv, &send));
+        let want = Tensor::zeros([b * n, h], opts).index_add(0, &recv, &values.relu()) * &inv;
+        assert!(mean.allclose(&want, 1e-6, 1e-7, false));
+    }
+
+    #[test]
+    fn tensors_that_need_a_gradient_take_the_libtorch_ops() {
+        let (recv, send) = edges();
+        let e = recv.size()[0];
+        let a = Tensor::zeros([21, 3], (Kind::Float, Device::Cpu)).set_requires_grad(true);
+        let b = Tensor::zeros([21, 3], (Kind::Float, Device::Cpu));
+        let values = Tensor::zeros([e, 3], (Kind::Float, Device::Cpu));
+        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send).is_none());
+        assert!(tch::no_grad(|| gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a.detach(), &b, &recv, &send)).is_some());
+        // A float64 input is not a kind the kernels take.
+        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &b.to_kind(Kind::Double), &b.to_kind(Kind::Double), &recv, &send).is_none());
+    }
+
+    #[test]
+    fn the_bias_relu_in_place_equals_libtorch_s() {
+        let xs = [1.5f32, -2.0, 0.0, -0.0, f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-40, -1e-40, 3.0e38, -7.25];
+        for kind in [Kind::Float, Kind::BFloat16] {
+            let x = Tensor::from_slice(&xs).to_kind(kind).view([3, 4]);
+            let bias = Tensor::from_slice(&[0.0f32, 0.5, -1.0, 2.0]);
+            for b in [None, Some(&bias)] {
+                let mut ours = x.copy();
+                assert!(!bias_relu_in_place(&mut ours, b), "not while gradients are recorded");
+                assert!(tch::no_grad(|| bias_relu_in_place(&mut ours, b)));
+                let theirs = b.map_or_else(|| x.relu(), |b| (x.to_kind(Kind::Float) + b).to_kind(kind).relu());
+                let (o, t): (Vec<f32>, Vec<f32>) = (Vec::try_from(ours.to_kind(Kind::Float).reshape([-1])).unwrap(), Vec::try_from(theirs.to_kind(Kind::Float).reshape([-1])).unwrap());
+                for (i, (o, t)) in o.iter().zip(&t).enumerate() {
+                    assert!(o == t || (o.is_nan() && t.is_nan()), "{kind:?}, bias {}: element {i}: ours {o}, libtorch {t}", b.is_some());
+                }
+                assert!(o[4].is_nan() && o[5].is_nan() && o[1] == 0.0 && o[0] == 1.5);
+            }
+        }
+        // A wrong bias length is refused, the tensor left alone.
+        let mut x = Tensor::from_slice(&xs).view([3, 4]);
+        assert!(!tch::no_grad(|| bias_relu_in_place(&mut x, Some(&Tensor::zeros([3], (Kind::Float, Device::Cpu))))));
+        assert_eq!(x.double_value(&[0, 1]), -2.0);
+    }
+
+    #[test]
+    fn bfloat16_rounds_to_nearest_even_like_libtorch() {
+        // Halfway cases between bfloat16 neighbours (1 + 2^-8 and 1 + 3 x 2^-8 round to even).
+        let xs = [1.0f32, 1.0 + 1.0 / 256.0, 1.0 + 2.0 / 256.0, 1.0 + 3.0 / 256.0, -3.3, 65504.0, 3.0e38, 1e-40, f32::INFINITY];
+        let ours: Vec<u16> = xs.iter().map(|&x| Bf16::put(x).0).collect();
+        let torch = Tensor::from_slice(&xs).to_kind(Kind::BFloat16);
+        let theirs: Vec<f32> = Vec::try_from(torch.to_kind(Kind::Float)).unwrap();
+        for ((x, o), t) in xs.iter().zip(&ours).zip(&theirs) {
+            assert_eq!(Bf16(*o).get(), *t, "{x}");
+        }
+        assert!(Bf16::put(f32::NAN).get().is_nan());
+    }
+}
