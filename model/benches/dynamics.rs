@@ -96,7 +96,7 @@ fn main() {
             continue;
         }
         // The trained model is the only scene when given: it is taken, not copied.
-        let (vs, cfg, est, pred) = match trained.take() {
+        let (vs, cfg, est, mut pred) = match trained.take() {
             Some((model, meta)) => (model.vs, meta.dynamics, model.estimator, model.predictor),
             None => {
                 let vs = nn::VarStore::new(Device::Cpu);
@@ -216,12 +216,24 @@ fn main() {
         let (roll16, out16) = time_rollouts(&pred16);
         let diff = (out16 - &reference).abs();
         println!(
-            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 after {h} steps: max {:.3} mm, mean {:.4} mm ({})",
+            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 over {h} steps: max {:.3} mm, mean {:.4} mm ({})",
             median(roll16.clone()),
             median(roll_s.clone()) / median(roll16.clone()),
             diff.max().double_value(&[]) * 1e3,
             diff.mean(Kind::Float).double_value(&[]) * 1e3,
             weights
+        );
+        // The float32 network with bfloat16 per-edge products only.
+        pred.set_edge_products(Some(Kind::BFloat16));
+        let (roll_mixed, out_mixed) = time_rollouts(&pred);
+        pred.set_edge_products(None);
+        let diff = (out_mixed - &reference).abs();
+        println!(
+            "  predictor rollout {b} x {h} (float32, bfloat16 per-edge products): median {:.2} s ({:.1}x); position difference to float32: max {:.3} mm, mean {:.4} mm",
+            median(roll_mixed.clone()),
+            median(roll_s.clone()) / median(roll_mixed.clone()),
+            diff.max().double_value(&[]) * 1e3,
+            diff.mean(Kind::Float).double_value(&[]) * 1e3,
         );
         // The motion the rollout predicts, for scale.
         let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, [-1], false);
@@ -236,8 +248,14 @@ fn main() {
         let est16 = Estimator::new(&(vs_e16.root() / "estimator"), &cfg, layout).unwrap();
         vs_e16.copy(&vs).unwrap();
         (vs_e16.root() / "estimator" / "net").bfloat16();
-        let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false)]);
-        let (step_ms, step16_ms, plain_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()));
+        // And a float32 estimator whose per-edge products alone are bfloat16.
+        let vs_mixed = nn::VarStore::new(Device::Cpu);
+        let mut est_mixed = Estimator::new(&(vs_mixed.root() / "estimator"), &cfg, layout).unwrap();
+        let mut vs_mixed = vs_mixed;
+        vs_mixed.copy(&vs).unwrap();
+        est_mixed.set_edge_products(Some(Kind::BFloat16));
+        let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]);
+        let (step_ms, step16_ms, plain_ms, mixed_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()), median(steps_ms[3].clone()));
         println!("  estimator step, batch 1 (float32): median {step_ms:.2} ms over {} runs; on libtorch ops only, interleaved with it: {plain_ms:.2} ms ({:.1}x)", steps_ms[0].len(), plain_ms / step_ms);
         let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
         let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
@@ -249,6 +267,15 @@ fn main() {
                 b16 = est16.step(&b16, &touch);
             }
         });
+        let mut m = state.shallow_clone();
+        tch::no_grad(|| {
+            for s in 0..20 {
+                let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
+                m = est_mixed.step(&m, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] });
+            }
+        });
+        let dm = (&a.objects - &m.objects).abs();
+        let dmxi = (&a.physics - &m.physics).abs().max().double_value(&[]);
         let dp = (&a.objects - &b16.objects).abs();
         let dxi = (&a.physics - &b16.physics).abs().max().double_value(&[]);
         let xi_moved = (&a.physics - &physics0).abs().max().double_value(&[]);
@@ -257,6 +284,12 @@ fn main() {
             step_ms / step16_ms,
             dp.max().double_value(&[]) * 1e3,
             dp.mean(Kind::Float).double_value(&[]) * 1e3,
+        );
+        println!(
+            "  estimator step, batch 1, float32 with bfloat16 per-edge products: median {mixed_ms:.2} ms ({:.1}x, interleaved); after 20 steps: particles differ by max {:.3} mm, mean {:.4} mm; physics by max {dmxi:.4}",
+            step_ms / mixed_ms,
+            dm.max().double_value(&[]) * 1e3,
+            dm.mean(Kind::Float).double_value(&[]) * 1e3,
         );
     }
 }

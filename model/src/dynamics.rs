@@ -159,9 +159,9 @@ impl SplitMlp {
 
     /// The input of the last layer (everything but its matrix product) from the activated first
     /// layer; needs 2+ layers.
-    fn hidden_from_activated(&self, act: Tensor) -> Tensor {
+    fn hidden_from_activated(&self, act: Tensor, products: Kind) -> Tensor {
         let n = self.rest.len();
-        let (pre, bias) = self.hidden_from_activated_upto(act, n - 1);
+        let (pre, bias) = self.hidden_from_activated_upto(act, n - 1, products);
         match n {
             1 => pre,
             _ => self.activation.apply_with_bias(pre, bias.as_ref()),
@@ -172,12 +172,13 @@ impl SplitMlp {
     /// where [`fused`] applies, each product is taken without its bias and the bias added in
     /// the pass that activates it (libtorch adds a bias to a bfloat16 product in a pass of its
     /// own); otherwise the bias is already in and the second value is `None`. `act` itself for
-    /// `layers == 0`.
-    fn hidden_from_activated_upto(&self, act: Tensor, layers: usize) -> (Tensor, Option<Tensor>) {
+    /// `layers == 0`. With the kernels, the products are taken in kind `products` (the weights
+    /// converted: bfloat16 products in a float32 network).
+    fn hidden_from_activated_upto(&self, act: Tensor, layers: usize, products: Kind) -> (Tensor, Option<Tensor>) {
         let split = self.rest.first().is_some_and(|l| fused::applies(&l.ws));
         let mut h = act;
         for (i, l) in self.rest[..layers].iter().enumerate() {
-            let (y, bias) = if split { (h.linear(&l.ws, None::<&Tensor>), l.bs.as_ref().map(|b| b.shallow_clone())) } else { (l.forward(&h), None) };
+            let (y, bias) = if split { (h.to_kind(products).linear(&l.ws.to_kind(products), None::<&Tensor>), l.bs.as_ref().map(|b| b.shallow_clone())) } else { (l.forward(&h), None) };
             if i + 1 == layers {
                 return (y, bias);
             }
@@ -209,6 +210,9 @@ struct GraphNet {
     rigid_head: Mlp,
     residual_head: Option<Mlp>,
     cfg: DynamicsConfig,
+    /// The kind of the per-edge products at inference, where it differs from the weights' (see
+    /// [`Predictor::set_edge_products`]).
+    edge_products: Option<Kind>,
 }
 
 impl GraphNet {
@@ -233,6 +237,7 @@ impl GraphNet {
             rigid_head,
             residual_head,
             cfg: cfg.clone(),
+            edge_products: None,
         })
     }
 
@@ -265,6 +270,12 @@ impl GraphNet {
             return self.propagate_plain(x, graph, layout, prune_last);
         }
         let kind = self.kind();
+        // The per-edge tensors' kind: the weights', or bfloat16 products in a float32 network
+        // where the kernels apply (node-level work stays in the weights' kind).
+        let ek = match self.edge_products {
+            Some(k) if fused::applies(&self.edge_encoder.rest[0].ws) && self.cfg.activation == Activation::Relu => k,
+            _ => kind,
+        };
         let code = self.node_encoder.forward(&x.to_kind(kind));
         // The edge encoder: first layer (features inline, node parts gathered), activated.
         let first = &self.edge_encoder.first;
@@ -276,14 +287,15 @@ impl GraphNet {
             &self.edge_encoder.part(2, &code),
             &graph.receivers,
             &graph.senders,
+            ek,
         );
         let (w_edge, b_edge) = self.edge_encoder.fold_last_into(&self.effect.first[0]);
         // With the fused kernels the per-edge product goes without its bias, which is added to
         // the receivers' part instead: every edge's first layer sums both, so the same function
         // (libtorch's bias pass over the edges costs as much as the first layer's kernel).
         let bias_per_node = fused::applies(&w_edge);
-        let edge_hidden = self.edge_encoder.hidden_from_activated(edge_act);
-        let edge_part = if bias_per_node { edge_hidden.linear(&w_edge, None::<&Tensor>) } else { edge_hidden.linear(&w_edge, Some(&b_edge)) };
+        let edge_hidden = self.edge_encoder.hidden_from_activated(edge_act, ek);
+        let edge_part = if bias_per_node { edge_hidden.linear(&w_edge.to_kind(ek), None::<&Tensor>) } else { edge_hidden.linear(&w_edge, Some(&b_edge)) };
         let (w_eff, b_eff) = self.effect.fold_last_into(&self.node_update.first[1]);
         let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, x.device()));
         let degree = aggregate(&ones, graph);
@@ -300,8 +312,9 @@ impl GraphNet {
                 &self.effect.part(2, &h),
                 &receivers,
                 &senders,
+                ek,
             );
-            let mean_hidden = self.mean_effect_hidden(act, &receivers, &inv_degree, graph.num_nodes);
+            let mean_hidden = self.mean_effect_hidden(act, &receivers, &inv_degree, graph.num_nodes, ek);
             // Nodes that receive an effect this step (all but isolated ones; object nodes only in
             // a pruned last step) get the folded bias.
             let has_edge = Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, &receivers, 1.0);
@@ -313,19 +326,21 @@ impl GraphNet {
 
     /// `act(base + a[receivers] + b[senders])`: the fused kernel where it applies (ReLU, CPU, no
     /// gradient), else the libtorch ops on `base_tensor()`.
-    fn first_activated(&self, base: EdgeBase, base_tensor: impl FnOnce() -> Tensor, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor) -> Tensor {
+    #[allow(clippy::too_many_arguments)]
+    fn first_activated(&self, base: EdgeBase, base_tensor: impl FnOnce() -> Tensor, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor, out: Kind) -> Tensor {
         if self.cfg.activation == Activation::Relu {
-            if let Some(out) = fused::gather_add_relu(&base, a, b, receivers, senders) {
+            if let Some(out) = fused::gather_add_relu(&base, a, b, receivers, senders, out) {
                 return out;
             }
         }
-        self.cfg.activation.apply(&(base_tensor() + a.index_select(0, receivers) + b.index_select(0, senders)))
+        self.cfg.activation.apply(&(base_tensor().to_kind(a.kind()) + a.index_select(0, receivers) + b.index_select(0, senders))).to_kind(out)
     }
 
     /// The mean over each node's incoming edges of the effect MLP's last-layer input, given the
     /// activated first layer `act` `[E, H]` -> `[N, H]`. With ReLU the last activation is fused
     /// with the mean where the kernel applies.
-    fn mean_effect_hidden(&self, act: Tensor, receivers: &Tensor, inv_degree: &Tensor, num_nodes: i64) -> Tensor {
+    fn mean_effect_hidden(&self, act: Tensor, receivers: &Tensor, inv_degree: &Tensor, num_nodes: i64, products: Kind) -> Tensor {
+        let kind = self.kind();
         let rest = &self.effect.rest;
         // The last layer's input before its activation (and its bias when still to add): `act`
         // itself for 2 layers (already activated; ReLU is idempotent, so the fused mean may
@@ -333,17 +348,17 @@ impl GraphNet {
         let (pre, bias, activated) = match rest.len() {
             1 => (act, None, true),
             n => {
-                let (pre, bias) = self.effect.hidden_from_activated_upto(act, n - 1);
+                let (pre, bias) = self.effect.hidden_from_activated_upto(act, n - 1, products);
                 (pre, bias, false)
             }
         };
         if self.cfg.activation == Activation::Relu {
-            if let Some(mean) = fused::relu_mean_into_receivers(&pre, bias.as_ref(), receivers, inv_degree, num_nodes) {
+            if let Some(mean) = fused::relu_mean_into_receivers(&pre, bias.as_ref(), receivers, inv_degree, num_nodes, kind) {
                 return mean;
             }
         }
-        let hidden = if activated { pre } else { self.cfg.activation.apply_with_bias(pre, bias.as_ref()) };
-        Tensor::zeros([num_nodes, hidden.size()[1]], (hidden.kind(), hidden.device())).index_add(0, receivers, &hidden) * inv_degree
+        let hidden = if activated { pre } else { self.cfg.activation.apply_with_bias(pre, bias.as_ref()) }.to_kind(kind);
+        Tensor::zeros([num_nodes, hidden.size()[1]], (kind, hidden.device())).index_add(0, receivers, &hidden) * inv_degree
     }
 
     /// The node codes and the edge encoder's first layer (split: each node's part once per node,
@@ -530,6 +545,12 @@ impl Estimator {
         self.layout
     }
 
+    /// As [`Predictor::set_edge_products`], for the estimator's graph network (its LSTM and
+    /// physics head keep the weights' kind).
+    pub fn set_edge_products(&mut self, kind: Option<Kind>) {
+        self.net.edge_products = kind;
+    }
+
     /// The state at the start of an episode: the observed particles, `physics0` (see
     /// [`sample_physics0`]) and a zero LSTM state.
     pub fn initial_state(&self, objects: &Tensor, physics0: &Tensor) -> EstimatorState {
@@ -629,6 +650,15 @@ pub struct Predictor {
 }
 
 impl Predictor {
+    /// The graph network's per-edge matrix products (most of its work) in `kind` at inference on
+    /// the CPU, and everything else (node states, poses, the memory) in the weights' kind:
+    /// `Some(Kind::BFloat16)` on a float32 network uses the CPU's bfloat16 units where they pay
+    /// without rounding the state to bfloat16. `None`: the weights' kind. No effect while
+    /// gradients are recorded (training) or on other devices.
+    pub fn set_edge_products(&mut self, kind: Option<Kind>) {
+        self.net.edge_products = kind;
+    }
+
     pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Predictor, ModelError> {
         let node_input = 3 + 3 + cfg.physics_dim;
         Ok(Predictor { net: GraphNet::new(&(p / "net"), cfg, node_input)?, layout, cfg: cfg.clone() })
@@ -746,6 +776,34 @@ mod tests {
 
     /// Tests that draw from libtorch's global generator hold this while they draw, so that a
     /// seeded test sees the same numbers whatever runs beside it.
+    #[test]
+    fn bfloat16_edge_products_stay_within_bfloat16_rounding_of_float32() {
+        let _rng = crate::seeded_torch(45);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let cfg = DynamicsConfig { hidden_dim: 32, ..Default::default() };
+        let mut pred = Predictor::new(&vs.root(), &cfg, layout()).unwrap();
+        tch::no_grad(|| {
+            for (name, mut v) in vs.variables() {
+                if name.contains("head") {
+                    let _ = v.uniform_(-0.2, 0.2);
+                }
+            }
+        });
+        let (objects, tools_prev, tools_now) = scene(2);
+        let physics = sample_physics0(2, 1, 16, 0.1, 5, Device::Cpu);
+        let f32_step = tch::no_grad(|| pred.step(&objects, &physics, &tools_prev, &tools_now));
+        pred.set_edge_products(Some(Kind::BFloat16));
+        let mixed = tch::no_grad(|| pred.step(&objects, &physics, &tools_prev, &tools_now));
+        let with_grad = pred.step(&objects, &physics, &tools_prev, &tools_now);
+        let (moved, diff) = ((&f32_step - &objects).abs().max().double_value(&[]), (&mixed - &f32_step).abs().max().double_value(&[]));
+        assert_eq!(mixed.kind(), Kind::Float);
+        assert!(moved > 1e-3, "the step moves the box: {moved}");
+        // bfloat16 keeps 8 bits: products off by ~2^-8 relative, the motion by a few times that.
+        assert!(diff > 0.0 && diff < 0.05 * moved, "moved {moved}, bfloat16 products changed it by {diff}");
+        // With gradients recorded (training) the setting does nothing.
+        assert!(with_grad.detach().allclose(&f32_step, 1e-5, 1e-7, false));
+    }
+
     #[test]
     fn the_written_out_lstm_step_equals_libtorch_s() {
         let _rng = crate::seeded_torch(44);

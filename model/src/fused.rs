@@ -98,6 +98,23 @@ fn relu(x: f32) -> f32 {
     }
 }
 
+/// `$body` with `$t` the element type of kind `$kind` (float32, else bfloat16: callers have
+/// checked it is one of the two).
+macro_rules! by_kind {
+    ($kind:expr, $t:ident => $body:expr) => {
+        match $kind {
+            Kind::Float => {
+                type $t = f32;
+                $body
+            }
+            _ => {
+                type $t = Bf16;
+                $body
+            }
+        }
+    };
+}
+
 /// The first layer's per-edge part of [`gather_add_relu`].
 pub enum EdgeBase<'a> {
     /// Rows of a per-edge tensor `[E0, H]`; edge `e` reads row `rows[e]` (`[E]`, int64), or row
@@ -159,18 +176,20 @@ fn threads_for(work: usize) -> usize {
     }
 }
 
-/// `relu(base[e] + a[receivers[e]] + b[senders[e]])` for every edge: `[E, H]` in `a`'s kind.
-/// `a`, `b` `[N, H]` (float32 or bfloat16, the same; for `EdgeBase::Rows` the values too),
-/// `receivers`, `senders` `[E]` int64. `None` where the kernel does not apply (another device or
+/// `relu(base[e] + a[receivers[e]] + b[senders[e]])` for every edge: `[E, H]` of kind `out`.
+/// `a`, `b` `[N, H]` (float32 or bfloat16, the same), the values of `EdgeBase::Rows` float32 or
+/// bfloat16, `out` float32 or bfloat16 (the kinds may differ: a float32 network with bfloat16
+/// per-edge products), `receivers`, `senders` `[E]` int64; sums in float32. `None` where the kernel does not apply (another device or
 /// kind, or a tensor that needs a gradient): the caller uses the libtorch ops.
 ///
 /// Panics on an index out of range (the graph's indices are always in range).
-pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor) -> Option<Tensor> {
+pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor, out: Kind) -> Option<Tensor> {
     if !enabled() || ![a, b, receivers, senders].into_iter().all(cpu_without_grad) {
         return None;
     }
-    let kind = a.kind();
-    if !matches!(kind, Kind::Float | Kind::BFloat16) || b.kind() != kind || receivers.kind() != Kind::Int64 || senders.kind() != Kind::Int64 {
+    let (kind, out_kind) = (a.kind(), out);
+    let float = |k: Kind| matches!(k, Kind::Float | Kind::BFloat16);
+    if !float(kind) || !float(out_kind) || b.kind() != kind || receivers.kind() != Kind::Int64 || senders.kind() != Kind::Int64 {
         return None;
     }
     let (n, h) = match (a.size().as_slice(), b.size().as_slice()) {
@@ -185,7 +204,7 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
     let (a, b, receivers, senders) = (a.contiguous(), b.contiguous(), receivers.contiguous(), senders.contiguous());
     let prepared = match base {
         EdgeBase::Rows { values, rows } => {
-            if !cpu_without_grad(values) || values.kind() != kind || values.dim() != 2 || values.size()[1] as usize != h {
+            if !cpu_without_grad(values) || !float(values.kind()) || values.dim() != 2 || values.size()[1] as usize != h {
                 return None;
             }
             if let Some(r) = rows {
@@ -209,7 +228,11 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
             Prepared::Linear { x: f32s(x), w: f32s(w), bias: bias.map(f32s), k }
         }
     };
-    let out = Tensor::empty([e as i64, h as i64], (kind, Device::Cpu));
+    let values_kind = match base {
+        EdgeBase::Rows { values, .. } => values.kind(),
+        EdgeBase::Linear { .. } => Kind::Float,
+    };
+    let out = Tensor::empty([e as i64, h as i64], (out_kind, Device::Cpu));
     // SAFETY: every tensor is contiguous on the CPU, of the element type read (kinds checked
     // above; the float32 copies made for the linear base), alive until the end of this function;
     // `out` is new and only written through `o`.
@@ -224,10 +247,9 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
                 }
             }
         }
-        match kind {
-            Kind::Float => edge_kernel::<f32>(&base_of(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out)),
-            _ => edge_kernel::<Bf16>(&base_of(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out)),
-        }
+        by_kind!(values_kind, V => by_kind!(kind, N => by_kind!(out_kind, O => {
+            edge_kernel::<V, N, O>(&base_of::<V>(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out))
+        })));
     }
     count_run();
     Some(out)
@@ -246,14 +268,14 @@ enum Base<'t, T> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn edge_kernel<T: Elem>(base: &Base<T>, a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [T]) {
+fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [O]) {
     let e = recv.len();
     // The linear part's weights transposed to [K, H], so the inner loops run along H.
     let wt: Vec<f32> = match base {
         Base::Linear { w, k, .. } => (0..*k).flat_map(|kk| (0..h).map(move |j| w[j * k + kk])).collect(),
         Base::Rows { .. } => Vec::new(),
     };
-    let run = |first: usize, out: &mut [T]| {
+    let run = |first: usize, out: &mut [O]| {
         #[cfg(target_arch = "x86_64")]
         if avx512() {
             // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
@@ -272,7 +294,7 @@ fn edge_kernel<T: Elem>(base: &Base<T>, a: &[T], b: &[T], recv: &[i64], send: &[
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx2<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     edge_rows(base, wt, a, b, recv, send, n, h, first, out)
 }
 
@@ -280,14 +302,14 @@ unsafe fn edge_rows_avx2<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx512<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+unsafe fn edge_rows_avx512<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     edge_rows(base, wt, a, b, recv, send, n, h, first, out)
 }
 
 /// Edges `first..` into `out` (whole rows of `h`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn edge_rows<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [T]) {
+fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     let mut lin = vec![0.0f32; h];
     for (i, o) in out.chunks_exact_mut(h).enumerate() {
         let edge = first + i;
@@ -300,7 +322,7 @@ fn edge_rows<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64]
                 assert!(src < *count, "edge {edge}: row {src} out of range ({count})");
                 let v = &values[src * h..(src + 1) * h];
                 for (((o, v), a), b) in o.iter_mut().zip(v).zip(ar).zip(bs) {
-                    *o = T::put(relu(v.get() + a.get() + b.get()));
+                    *o = O::put(relu(v.get() + a.get() + b.get()));
                 }
             }
             Base::Linear { x, bias, k, .. } => {
@@ -315,7 +337,7 @@ fn edge_rows<T: Elem>(base: &Base<T>, wt: &[f32], a: &[T], b: &[T], recv: &[i64]
                     }
                 }
                 for (((o, l), a), b) in o.iter_mut().zip(&lin).zip(ar).zip(bs) {
-                    *o = T::put(relu(l + a.get() + b.get()));
+                    *o = O::put(relu(l + a.get() + b.get()));
                 }
             }
         }
@@ -395,16 +417,16 @@ fn bias_relu_part<T: Elem>(part: &mut [T], bias: Option<&[f32]>, h: usize) {
 }
 
 /// `scale[n] * sum over edges e with receivers[e] == n of relu(y[e] + bias)`, `[num_nodes, H]`
-/// in `y`'s kind; a node without edges gets 0. `y` `[E, H]` (float32 or bfloat16), `receivers`
+/// of kind `out` (float32 or bfloat16, as `y`; they may differ); a node without edges gets 0. `y` `[E, H]` (float32 or bfloat16), `receivers`
 /// `[E]` int64 in ascending order (as [`crate::graph::radius_graph`] makes them), `scale` `[N]`
 /// or `[N, 1]`. Sums in float32. `None` where it does not apply (see [`gather_add_relu`]) or the
 /// receivers are not sorted.
-pub fn relu_mean_into_receivers(y: &Tensor, bias: Option<&Tensor>, receivers: &Tensor, scale: &Tensor, num_nodes: i64) -> Option<Tensor> {
+pub fn relu_mean_into_receivers(y: &Tensor, bias: Option<&Tensor>, receivers: &Tensor, scale: &Tensor, num_nodes: i64, out: Kind) -> Option<Tensor> {
     if !enabled() || ![y, receivers, scale].into_iter().chain(bias).all(cpu_without_grad) {
         return None;
     }
-    let kind = y.kind();
-    if !matches!(kind, Kind::Float | Kind::BFloat16) || receivers.kind() != Kind::Int64 || y.dim() != 2 || scale.numel() as i64 != num_nodes {
+    let (kind, out_kind) = (y.kind(), out);
+    if !matches!(kind, Kind::Float | Kind::BFloat16) || !matches!(out_kind, Kind::Float | Kind::BFloat16) || receivers.kind() != Kind::Int64 || y.dim() != 2 || scale.numel() as i64 != num_nodes {
         return None;
     }
     let (e, h, n) = (y.size()[0] as usize, y.size()[1] as usize, num_nodes as usize);
@@ -421,21 +443,18 @@ pub fn relu_mean_into_receivers(y: &Tensor, bias: Option<&Tensor>, receivers: &T
     if recv.windows(2).any(|w| w[0] > w[1]) || recv.first().is_some_and(|&r| r < 0) || recv.last().is_some_and(|&r| r as usize >= n) {
         return None;
     }
-    let out = Tensor::empty([num_nodes, h as i64], (kind, Device::Cpu));
+    let out = Tensor::empty([num_nodes, h as i64], (out_kind, Device::Cpu));
     unsafe {
         let scale = slice_of::<f32>(&scale);
-        match kind {
-            Kind::Float => mean_kernel::<f32>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out)),
-            _ => mean_kernel::<Bf16>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out)),
-        }
+        by_kind!(kind, Y => by_kind!(out_kind, O => mean_kernel::<Y, O>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out))));
     }
     count_run();
     Some(out)
 }
 
-fn mean_kernel<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, out: &mut [T]) {
+fn mean_kernel<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, out: &mut [O]) {
     let n = scale.len();
-    let run = |first: usize, out: &mut [T]| {
+    let run = |first: usize, out: &mut [O]| {
         #[cfg(target_arch = "x86_64")]
         if avx512() {
             // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
@@ -455,21 +474,21 @@ fn mean_kernel<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f3
 /// [`mean_rows`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn mean_rows_avx2<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+unsafe fn mean_rows_avx2<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [O]) {
     mean_rows(y, bias, recv, scale, h, first, out)
 }
 
 /// [`mean_rows`] compiled for AVX-512.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-unsafe fn mean_rows_avx512<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+unsafe fn mean_rows_avx512<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [O]) {
     mean_rows(y, bias, recv, scale, h, first, out)
 }
 
 /// Nodes `first..` (whole rows of `h` in `out`) with their edges, which are contiguous: the
 /// receivers are sorted.
 #[inline(always)]
-fn mean_rows<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [T]) {
+fn mean_rows<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first: usize, out: &mut [O]) {
     let rows = out.len() / h;
     let mut edge = recv.partition_point(|&r| (r as usize) < first);
     let mut acc = vec![0.0f32; h];
@@ -494,7 +513,7 @@ fn mean_rows<T: Elem>(y: &[T], bias: Option<&[f32]>, recv: &[i64], scale: &[f32]
         }
         let s = scale[node];
         for (o, a) in o.iter_mut().zip(&acc) {
-            *o = T::put(a * s);
+            *o = O::put(a * s);
         }
     }
     debug_assert!(rows == 0 || edge == recv.partition_point(|&r| (r as usize) < first + rows));
@@ -645,28 +664,34 @@ mod tests {
         let opts = (Kind::Float, Device::Cpu);
         let (a, b) = (Tensor::randn([21, 9], opts), Tensor::randn([21, 9], opts));
         let values = Tensor::randn([e, 9], opts);
-        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send).unwrap();
+        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send, Kind::Float).unwrap();
         // The same order of additions in float32: identical numbers.
         assert_eq!(got, ops_first(&values, &a, &b, &recv, &send));
         assert!(got.eq(0.0).any().int64_value(&[]) == 1 && got.gt(0.0).any().int64_value(&[]) == 1, "the ReLU clips some");
         // Selected rows (the pruned last propagation step).
         let keep = Tensor::from_slice(&[3i64, 0, 7, 7, 20]);
         let (r, s) = (recv.index_select(0, &keep), send.index_select(0, &keep));
-        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: Some(&keep) }, &a, &b, &r, &s).unwrap();
+        let got = gather_add_relu(&EdgeBase::Rows { values: &values, rows: Some(&keep) }, &a, &b, &r, &s, Kind::Float).unwrap();
         assert_eq!(got, ops_first(&values.index_select(0, &keep), &a, &b, &r, &s));
         // The inline linear part (edge features, K = 4).
         let (x, w, bias) = (Tensor::randn([e, 4], opts), Tensor::randn([9, 4], opts), Tensor::randn([9], opts));
-        let got = gather_add_relu(&EdgeBase::Linear { x: &x, w: &w, bias: Some(&bias) }, &a, &b, &recv, &send).unwrap();
+        let got = gather_add_relu(&EdgeBase::Linear { x: &x, w: &w, bias: Some(&bias) }, &a, &b, &recv, &send, Kind::Float).unwrap();
         let want = ops_first(&x.linear(&w, Some(&bias)), &a, &b, &recv, &send);
         assert!(got.allclose(&want, 1e-6, 1e-6, false), "{}", (got - want).abs().max());
         // bfloat16: added in float32 and rounded once, so within one bfloat16 rounding of the
         // float32 result (relative 2^-8).
         let bf = |t: &Tensor| t.to_kind(Kind::BFloat16);
-        let got = gather_add_relu(&EdgeBase::Rows { values: &bf(&values), rows: None }, &bf(&a), &bf(&b), &recv, &send).unwrap();
+        let got = gather_add_relu(&EdgeBase::Rows { values: &bf(&values), rows: None }, &bf(&a), &bf(&b), &recv, &send, Kind::BFloat16).unwrap();
         assert_eq!(got.kind(), Kind::BFloat16);
         let want = ops_first(&bf(&values).to_kind(Kind::Float), &bf(&a).to_kind(Kind::Float), &bf(&b).to_kind(Kind::Float), &recv, &send);
         let err = (got.to_kind(Kind::Float) - &want).abs() - want.abs() * (1.0 / 256.0);
         assert!(err.max().double_value(&[]) <= 1e-7, "bfloat16 rounding off by {}", err.max());
+        // Mixed: bfloat16 edge rows, float32 node parts, bfloat16 out (a float32 network with
+        // bfloat16 per-edge products): one rounding of the float32 sum.
+        let got = gather_add_relu(&EdgeBase::Rows { values: &bf(&values), rows: None }, &a, &b, &recv, &send, Kind::BFloat16).unwrap();
+        let want = ops_first(&bf(&values).to_kind(Kind::Float), &a, &b, &recv, &send);
+        let err = (got.to_kind(Kind::Float) - &want).abs() - want.abs() * (1.0 / 256.0);
+        assert!(err.max().double_value(&[]) <= 1e-7, "mixed: off by {}", err.max());
     }
 
     #[test]
@@ -679,23 +704,27 @@ mod tests {
         let y = Tensor::randn([e, 11], (Kind::Float, Device::Cpu));
         let degree = Tensor::zeros([n, 1], (Kind::Float, Device::Cpu)).index_add(0, &recv, &Tensor::ones([e, 1], (Kind::Float, Device::Cpu)));
         let inv = degree.clamp_min(1.0).reciprocal();
-        let got = relu_mean_into_receivers(&y, None, &recv, &inv, n).unwrap();
+        let got = relu_mean_into_receivers(&y, None, &recv, &inv, n, Kind::Float).unwrap();
         let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &y.relu()) * &inv;
         assert!(got.allclose(&want, 1e-6, 1e-7, false), "{}", (&got - &want).abs().max());
         assert_eq!(got.narrow(0, 21, 3).abs().max().double_value(&[]), 0.0);
         // With a bias added before the ReLU.
         let bias = Tensor::randn([11], (Kind::Float, Device::Cpu));
-        let got = relu_mean_into_receivers(&y, Some(&bias), &recv, &inv, n).unwrap();
+        let got = relu_mean_into_receivers(&y, Some(&bias), &recv, &inv, n, Kind::Float).unwrap();
         let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &(&y + &bias).relu()) * &inv;
         assert!(got.allclose(&want, 1e-6, 1e-7, false), "{}", (&got - &want).abs().max());
         // Unsorted receivers: not this kernel's case.
-        assert!(relu_mean_into_receivers(&y, None, &recv.flip([0]), &inv, n).is_none());
+        assert!(relu_mean_into_receivers(&y, None, &recv.flip([0]), &inv, n, Kind::Float).is_none());
         // bfloat16 in, float32 sums: within one rounding of the float32 mean of the same inputs.
         let y16 = y.to_kind(Kind::BFloat16);
-        let got = relu_mean_into_receivers(&y16, None, &recv, &inv, n).unwrap().to_kind(Kind::Float);
+        let got = relu_mean_into_receivers(&y16, None, &recv, &inv, n, Kind::BFloat16).unwrap().to_kind(Kind::Float);
         let want = Tensor::zeros([n, 11], (Kind::Float, Device::Cpu)).index_add(0, &recv, &y16.to_kind(Kind::Float).relu()) * &inv;
         let err = (&got - &want).abs() - want.abs() * (1.0 / 256.0);
         assert!(err.max().double_value(&[]) <= 1e-6, "{}", err.max());
+        // bfloat16 in, float32 out: the float32 mean itself, to float32 rounding.
+        let got = relu_mean_into_receivers(&y16, None, &recv, &inv, n, Kind::Float).unwrap();
+        assert_eq!(got.kind(), Kind::Float);
+        assert!(got.allclose(&want, 1e-6, 1e-7, false), "{}", (&got - &want).abs().max());
     }
 
     #[test]
@@ -714,9 +743,9 @@ mod tests {
         assert!((e * h) as usize >= PARALLEL_MIN, "{} numbers", e * h);
         let threads = tch::get_num_threads();
         tch::set_num_threads(2);
-        let many = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &bb, &recv, &send).unwrap();
+        let many = gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &bb, &recv, &send, Kind::Float).unwrap();
         let inv = Tensor::full([b * n, 1], 1.0 / (n - 1) as f64, opts);
-        let mean = relu_mean_into_receivers(&values, None, &recv, &inv, b * n).unwrap();
+        let mean = relu_mean_into_receivers(&values, None, &recv, &inv, b * n, Kind::Float).unwrap();
         tch::set_num_threads(threads);
         assert_eq!(many, ops_first(&values, &a, &bb, &recv, &send));
         let want = Tensor::zeros([b * n, h], opts).index_add(0, &recv, &values.relu()) * &inv;
@@ -730,10 +759,10 @@ mod tests {
         let a = Tensor::zeros([21, 3], (Kind::Float, Device::Cpu)).set_requires_grad(true);
         let b = Tensor::zeros([21, 3], (Kind::Float, Device::Cpu));
         let values = Tensor::zeros([e, 3], (Kind::Float, Device::Cpu));
-        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send).is_none());
-        assert!(tch::no_grad(|| gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a.detach(), &b, &recv, &send)).is_some());
+        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a, &b, &recv, &send, Kind::Float).is_none());
+        assert!(tch::no_grad(|| gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a.detach(), &b, &recv, &send, Kind::Float)).is_some());
         // A float64 input is not a kind the kernels take.
-        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &b.to_kind(Kind::Double), &b.to_kind(Kind::Double), &recv, &send).is_none());
+        assert!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &b.to_kind(Kind::Double), &b.to_kind(Kind::Double), &recv, &send, Kind::Float).is_none());
     }
 
     #[test]
