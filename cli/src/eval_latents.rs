@@ -52,6 +52,9 @@ pub struct ProbeRow {
     /// The same on running statistics of the tactile codes (mean, mean magnitude, peak
     /// magnitude; model-free: is the information in the touch at all?).
     pub accuracy_touch: f64,
+    /// The same statistics per bubble instead of pooled over both (model-free: does the
+    /// difference between the sides, the turning moment, tell the boxes apart?).
+    pub accuracy_touch_per_tool: f64,
     /// The same on running statistics of the objects' observed motion (model-free, and not an
     /// input of the estimator during a push: do the boxes respond differently to these pushes
     /// at all?). See [`motion_stats`].
@@ -226,6 +229,32 @@ pub fn motion_stats(ep: &robopack_model::data::EpisodeData, steps: usize) -> Vec
     rows
 }
 
+/// Running statistics of the tactile codes at steps 0..=`steps` (zeros at 0): over steps
+/// 1..=t, the mean of the codes and of their magnitudes over a group's points, and the peak
+/// magnitude over its points and steps, 15 numbers per group; `groups` equal groups of
+/// consecutive points (1: both bubbles pooled; the tool count: per bubble).
+pub fn touch_stats_of(ep: &robopack_model::data::EpisodeData, steps: usize, groups: usize) -> Vec<Vec<f64>> {
+    let groups = groups.max(1);
+    let mut sums = vec![0.0f64; 10 * groups];
+    let mut peaks = vec![0.0f64; 5 * groups];
+    let mut rows = vec![vec![0.0f64; 15 * groups]];
+    for s in 1..=steps.min(ep.steps.len().saturating_sub(1)) {
+        let codes = &ep.steps[s].codes;
+        let per_group = (codes.len() / groups).max(1);
+        let share = 1.0 / per_group as f64;
+        for (i, c) in codes.iter().enumerate() {
+            let g = (i / per_group).min(groups - 1);
+            for k in 0..5 {
+                sums[10 * g + k] += c[k] as f64 * share;
+                sums[10 * g + 5 + k] += (c[k] as f64).abs() * share;
+                peaks[5 * g + k] = peaks[5 * g + k].max((c[k] as f64).abs());
+            }
+        }
+        rows.push((0..groups).flat_map(|g| sums[10 * g..10 * g + 10].iter().map(|v| v / s as f64).chain(peaks[5 * g..5 * g + 5].iter().copied()).collect::<Vec<_>>()).collect());
+    }
+    rows
+}
+
 /// Ridge on the standardised features' pooled covariance.
 const RIDGE: f64 = 1.0;
 /// Label shuffles per step for the measured chance level.
@@ -253,6 +282,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     // magnitudes, averaged over the bubble points, and the running peak magnitude over points and
     // steps (15-D). What a linear probe gets from touch alone.
     let mut touch_stats: Vec<Vec<Vec<f64>>> = Vec::new();
+    // The same per bubble (30-D): which side presses, and how, which the pooled statistics mix.
+    let mut touch_per_tool: Vec<Vec<Vec<f64>>> = Vec::new();
     let mut motions: Vec<Vec<Vec<f64>>> = Vec::new();
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
@@ -281,22 +312,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
                 hs.push(top(&state));
             }
         });
-        let mut sums = vec![0.0f64; 10];
-        let mut peaks = vec![0.0f64; 5];
-        let mut tm = vec![vec![0.0f64; 15]];
-        for s in 1..=args.steps {
-            let codes = &ep.steps[s].codes;
-            let share = 1.0 / codes.len().max(1) as f64;
-            for c in codes {
-                for k in 0..5 {
-                    sums[k] += c[k] as f64 * share;
-                    sums[5 + k] += (c[k] as f64).abs() * share;
-                    peaks[k] = peaks[k].max((c[k] as f64).abs());
-                }
-            }
-            tm.push(sums.iter().map(|v| v / s as f64).chain(peaks.iter().copied()).collect());
-        }
-        touch_stats.push(tm);
+        touch_stats.push(touch_stats_of(ep, args.steps, 1));
+        touch_per_tool.push(touch_stats_of(ep, args.steps, l.tools as usize));
         motions.push(motion_stats(ep, args.steps));
         latents.push(xs);
         memories.push(hs);
@@ -330,6 +347,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             accuracy: cv_accuracy(&x, &labels, classes.len(), &fold_of, RIDGE),
             accuracy_memory: probe(&at_t(&memories)),
             accuracy_touch: probe(&at_t(&touch_stats)),
+            accuracy_touch_per_tool: probe(&at_t(&touch_per_tool)),
             accuracy_motion: probe(&at_t(&motions)),
             accuracy_change: probe(&change),
             shuffled_mean,
@@ -355,8 +373,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
-    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm\n".to_string())
-        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm)))
+    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm,accuracy_touch_per_tool\n".to_string())
+        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.4}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm, r.accuracy_touch_per_tool)))
         .collect();
     std::fs::write(&csv, text).map_err(|e| CliError::Usage(format!("{}: {e}", csv.display())))?;
     files.push(csv);
@@ -448,5 +466,28 @@ mod tests {
         // 3 of the 4 tool steps count (4 mm each); the jump does not.
         assert!((last[2] - 12.0).abs() < 1e-3, "tool travel {}", last[2]);
         assert!((last[3] - 8.0 / 13.0).abs() < 1e-4 && (last[4] - 4.0 / 9.0).abs() < 1e-4, "ratios {} {}", last[3], last[4]);
+    }
+    #[test]
+    fn touch_stats_pool_both_bubbles_or_keep_them_apart() {
+        use robopack_model::data::{EpisodeData, StepData};
+        use robopack_model::dynamics::SceneLayout;
+        // Two bubbles of 2 points: bubble 0 presses +1 (code 0) at step 1 and +3 at step 2,
+        // bubble 1 presses -1 at both steps.
+        let layout = SceneLayout { objects: 1, tools: 2, points: 2 };
+        let step = |s: usize| {
+            let (a, b) = ([1.0f32, 3.0][s.saturating_sub(1).min(1)], -1.0f32);
+            let codes = vec![[a, 0.0, 0.0, 0.0, 0.0], [a, 0.0, 0.0, 0.0, 0.0], [b, 0.0, 0.0, 0.0, 0.0], [b, 0.0, 0.0, 0.0, 0.0]];
+            StepData { stamp_ns: s as i64, objects: vec![[0.0; 3]; 2], tools: vec![[0.0; 3]; 4], codes: if s == 0 { vec![[0.0; 5]; 4] } else { codes } }
+        };
+        let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=2).map(step).collect() };
+        let pooled = touch_stats_of(&ep, 2, 1);
+        let apart = touch_stats_of(&ep, 2, 2);
+        assert_eq!((pooled.len(), pooled[2].len(), apart[2].len()), (3, 15, 30));
+        assert!(pooled[0].iter().chain(&apart[0]).all(|v| *v == 0.0));
+        // Pooled at step 2: mean code (0 + 1) / 2 = 0.5, mean magnitude (1 + 2) / 2 = 1.5, peak 3.
+        assert_eq!((pooled[2][0], pooled[2][5], pooled[2][10]), (0.5, 1.5, 3.0));
+        // Apart: bubble 0 mean 2, magnitude 2, peak 3; bubble 1 mean -1, magnitude 1, peak 1.
+        assert_eq!((apart[2][0], apart[2][5], apart[2][10]), (2.0, 2.0, 3.0));
+        assert_eq!((apart[2][15], apart[2][20], apart[2][25]), (-1.0, 1.0, 1.0));
     }
 }

@@ -213,28 +213,22 @@ fn main() {
             assert!(all.allclose(&reference, 1e-4, 1e-6, false), "chunked and whole rollouts differ");
             println!("  predictor rollout {b} x {h} (float32, one batch of {b}): {whole_s:.2} s");
         }
-        let (roll16, out16) = time_rollouts(&pred16);
-        let diff = (out16 - &reference).abs();
-        println!(
-            "  predictor rollout {b} x {h} (bfloat16, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 over {h} steps: max {:.3} mm, mean {:.4} mm ({})",
-            median(roll16.clone()),
-            median(roll_s.clone()) / median(roll16.clone()),
-            diff.max().double_value(&[]) * 1e3,
-            diff.mean(Kind::Float).double_value(&[]) * 1e3,
-            weights
-        );
+        // A faster form's timings and output against float32's.
+        let report = |form: &str, (seconds, out): (Vec<f64>, Tensor)| {
+            let diff = (out - &reference).abs();
+            println!(
+                "  predictor rollout {b} x {h} ({form}, chunks of {chunk}): median {:.2} s ({:.1}x); position difference to float32 over {h} steps: max {:.3} mm, mean {:.4} mm ({weights})",
+                median(seconds.clone()),
+                median(roll_s.clone()) / median(seconds),
+                diff.max().double_value(&[]) * 1e3,
+                diff.mean(Kind::Float).double_value(&[]) * 1e3,
+            );
+        };
+        report("bfloat16", time_rollouts(&pred16));
         // The float32 network with bfloat16 per-edge products only.
         pred.set_edge_products(Some(Kind::BFloat16));
-        let (roll_mixed, out_mixed) = time_rollouts(&pred);
+        report("float32, bfloat16 per-edge products", time_rollouts(&pred));
         pred.set_edge_products(None);
-        let diff = (out_mixed - &reference).abs();
-        println!(
-            "  predictor rollout {b} x {h} (float32, bfloat16 per-edge products): median {:.2} s ({:.1}x); position difference to float32: max {:.3} mm, mean {:.4} mm",
-            median(roll_mixed.clone()),
-            median(roll_s.clone()) / median(roll_mixed.clone()),
-            diff.max().double_value(&[]) * 1e3,
-            diff.mean(Kind::Float).double_value(&[]) * 1e3,
-        );
         // The motion the rollout predicts, for scale.
         let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, [-1], false);
         println!("  predicted motion after {h} steps (float32): mean {:.2} mm, max {:.2} mm", moved.mean(Kind::Float).double_value(&[]) * 1e3, moved.max().double_value(&[]) * 1e3);
