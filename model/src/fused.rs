@@ -568,6 +568,17 @@ mod team {
         num_threads: Query,
     }
 
+    /// Whether the kernels found libgomp's team (else they run on scoped threads).
+    pub fn uses_openmp() -> bool {
+        omp().is_some()
+    }
+
+    #[cfg(not(unix))]
+    fn omp() -> Option<&'static Omp> {
+        None
+    }
+
+    #[cfg(unix)]
     fn omp() -> Option<&'static Omp> {
         static OMP: OnceLock<Option<Omp>> = OnceLock::new();
         OMP.get_or_init(|| {
@@ -750,6 +761,27 @@ mod tests {
         assert_eq!(many, ops_first(&values, &a, &bb, &recv, &send));
         let want = Tensor::zeros([b * n, h], opts).index_add(0, &recv, &values.relu()) * &inv;
         assert!(mean.allclose(&want, 1e-6, 1e-7, false));
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn the_kernels_find_libtorch_s_openmp_team() {
+        // libtorch_cpu of the PyPI wheel links libgomp: the lookup must find it, or the kernels
+        // would share the cores with its spinning threads (see `team`).
+        let _ = Tensor::ones([2, 2], (Kind::Float, Device::Cpu)).matmul(&Tensor::ones([2, 2], (Kind::Float, Device::Cpu)));
+        assert!(team::uses_openmp());
+        // A panic inside a part reaches the caller (not unwinding through libgomp).
+        let second = std::sync::atomic::AtomicBool::new(false);
+        let caught = std::panic::catch_unwind(|| {
+            team::run(2, &|t, parts| {
+                if t == 1 {
+                    second.store(true, Ordering::SeqCst);
+                    panic!("part 1 of {parts} fails on purpose");
+                }
+            })
+        });
+        assert!(second.load(Ordering::SeqCst), "a team of 2");
+        assert!(caught.is_err());
     }
 
     #[test]
