@@ -7,9 +7,12 @@
 //! is two gathers, two additions, two activations and a scatter-add, each reading and writing an
 //! `[E, H]` tensor (hundreds of MB for the planner's 400 paths): measured here with 2 threads,
 //! the elementwise ops took three times as long as the matrix product in bfloat16. These kernels
-//! do the gather-add-activation in one pass (one read of the edge rows, one write) and the
-//! activation-mean in one pass over rows already ordered by receiver, leaving only the matrix
-//! products to libtorch.
+//! do the gather-add-activation in one pass (one read of the edge rows, one write), a product's
+//! bias and activation in one in-place pass ([`bias_relu_in_place`]), and the activation-mean in
+//! one pass over rows already ordered by receiver, leaving only bias-free matrix products to
+//! libtorch. Their inputs and outputs may be of different kinds (float32 node parts, bfloat16
+//! edge rows: [`crate::dynamics::Predictor::set_edge_products`]). Each comes in AVX-512, AVX2
+//! and plain builds, chosen at run time, and runs on libtorch's own OpenMP threads (see `team`).
 //!
 //! They run only where they compute the same function: on the CPU, for float32 or bfloat16
 //! tensors, ReLU, and when nothing needs a gradient (training keeps the autograd ops). In float32
@@ -48,7 +51,8 @@ fn count_run() {
     RUNS.with(|r| r.set(r.get() + 1));
 }
 
-/// Below this many output numbers one thread does the work: spawning costs more than it saves.
+/// Below this many output numbers the calling thread does the work alone: a parallel region costs
+/// more than it saves.
 const PARALLEL_MIN: usize = 1 << 16;
 
 /// An element the kernels read and write: float32, or bfloat16 kept as its 16 bits.
