@@ -243,29 +243,22 @@ fn main() {
         vs_e16.copy(&vs).unwrap();
         (vs_e16.root() / "estimator" / "net").bfloat16();
         // And a float32 estimator whose per-edge products alone are bfloat16.
-        let vs_mixed = nn::VarStore::new(Device::Cpu);
+        let mut vs_mixed = nn::VarStore::new(Device::Cpu);
         let mut est_mixed = Estimator::new(&(vs_mixed.root() / "estimator"), &cfg, layout).unwrap();
-        let mut vs_mixed = vs_mixed;
         vs_mixed.copy(&vs).unwrap();
         est_mixed.set_edge_products(Some(Kind::BFloat16));
         let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]);
         let (step_ms, step16_ms, plain_ms, mixed_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()), median(steps_ms[3].clone()));
         println!("  estimator step, batch 1 (float32): median {step_ms:.2} ms over {} runs; on libtorch ops only, interleaved with it: {plain_ms:.2} ms ({:.1}x)", steps_ms[0].len(), plain_ms / step_ms);
         let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
-        let (mut a, mut b16) = (state.shallow_clone(), state.shallow_clone());
+        let (mut a, mut b16, mut m) = (state.shallow_clone(), state.shallow_clone(), state.shallow_clone());
         tch::no_grad(|| {
             for s in 0..20 {
                 let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
                 let touch = TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] };
                 a = est.step(&a, &touch);
                 b16 = est16.step(&b16, &touch);
-            }
-        });
-        let mut m = state.shallow_clone();
-        tch::no_grad(|| {
-            for s in 0..20 {
-                let (tp, tn) = (&tools + 0.002 * s as f64, &tools + 0.002 * (s + 1) as f64);
-                m = est_mixed.step(&m, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &touch_codes[s], codes_now: &touch_codes[s + 1] });
+                m = est_mixed.step(&m, &touch);
             }
         });
         let dm = (&a.objects - &m.objects).abs();

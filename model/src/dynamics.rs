@@ -279,10 +279,9 @@ impl GraphNet {
         let code = self.node_encoder.forward(&x.to_kind(kind));
         // The edge encoder: first layer (features inline, node parts gathered), activated.
         let first = &self.edge_encoder.first;
-        let features = graph.features.to_kind(kind);
         let edge_act = self.first_activated(
             EdgeBase::Linear { x: &graph.features, w: &first[0].ws, bias: first[0].bs.as_ref() },
-            || self.edge_encoder.part(0, &features),
+            || self.edge_encoder.part(0, &graph.features.to_kind(kind)),
             &self.edge_encoder.part(1, &code),
             &self.edge_encoder.part(2, &code),
             &graph.receivers,
@@ -774,8 +773,6 @@ mod tests {
         assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
     }
 
-    /// Tests that draw from libtorch's global generator hold this while they draw, so that a
-    /// seeded test sees the same numbers whatever runs beside it.
     #[test]
     fn bfloat16_edge_products_stay_within_bfloat16_rounding_of_float32() {
         let _rng = crate::seeded_torch(45);

@@ -183,8 +183,9 @@ fn threads_for(work: usize) -> usize {
 /// `relu(base[e] + a[receivers[e]] + b[senders[e]])` for every edge: `[E, H]` of kind `out`.
 /// `a`, `b` `[N, H]` (float32 or bfloat16, the same), the values of `EdgeBase::Rows` float32 or
 /// bfloat16, `out` float32 or bfloat16 (the kinds may differ: a float32 network with bfloat16
-/// per-edge products), `receivers`, `senders` `[E]` int64; sums in float32. `None` where the kernel does not apply (another device or
-/// kind, or a tensor that needs a gradient): the caller uses the libtorch ops.
+/// per-edge products), `receivers`, `senders` `[E]` int64; sums in float32. `None` where the
+/// kernel does not apply (another device or kind, or a tensor that needs a gradient): the caller
+/// uses the libtorch ops.
 ///
 /// Panics on an index out of range (the graph's indices are always in range).
 pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tensor, senders: &Tensor, out: Kind) -> Option<Tensor> {
@@ -229,7 +230,8 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
             }
             let k = x.size()[1] as usize;
             let f32s = |t: &Tensor| t.to_kind(Kind::Float).contiguous();
-            Prepared::Linear { x: f32s(x), w: f32s(w), bias: bias.map(f32s), k }
+            // The weights transposed to [K, H], so the kernel's inner loops run along H.
+            Prepared::Linear { x: f32s(x), wt: f32s(&w.tr()), bias: bias.map(f32s), k }
         }
     };
     let values_kind = match base {
@@ -247,7 +249,7 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
             unsafe {
                 match p {
                     Prepared::Rows { values, rows, count } => Base::Rows { rows: rows.as_ref().map(|r| slice_of::<i64>(r)), count: *count, values: slice_of::<T>(values) },
-                    Prepared::Linear { x, w, bias, k } => Base::Linear { x: slice_of::<f32>(x), w: slice_of::<f32>(w), bias: bias.as_ref().map(|b| slice_of::<f32>(b)), k: *k },
+                    Prepared::Linear { x, wt, bias, k } => Base::Linear { x: slice_of::<f32>(x), wt: slice_of::<f32>(wt), bias: bias.as_ref().map(|b| slice_of::<f32>(b)), k: *k },
                 }
             }
         }
@@ -262,33 +264,29 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
 /// [`EdgeBase`] as contiguous tensors kept alive while the kernel reads them.
 enum Prepared {
     Rows { values: Tensor, rows: Option<Tensor>, count: usize },
-    Linear { x: Tensor, w: Tensor, bias: Option<Tensor>, k: usize },
+    Linear { x: Tensor, wt: Tensor, bias: Option<Tensor>, k: usize },
 }
 
 /// The per-edge part as the kernel reads it.
 enum Base<'t, T> {
     Rows { rows: Option<&'t [i64]>, count: usize, values: &'t [T] },
-    Linear { x: &'t [f32], w: &'t [f32], bias: Option<&'t [f32]>, k: usize },
+    /// `wt` is the weights transposed, `[K, H]`.
+    Linear { x: &'t [f32], wt: &'t [f32], bias: Option<&'t [f32]>, k: usize },
 }
 
 #[allow(clippy::too_many_arguments)]
 fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [O]) {
     let e = recv.len();
-    // The linear part's weights transposed to [K, H], so the inner loops run along H.
-    let wt: Vec<f32> = match base {
-        Base::Linear { w, k, .. } => (0..*k).flat_map(|kk| (0..h).map(move |j| w[j * k + kk])).collect(),
-        Base::Rows { .. } => Vec::new(),
-    };
     let run = |first: usize, out: &mut [O]| {
         #[cfg(target_arch = "x86_64")]
         if avx512() {
             // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
-            return unsafe { edge_rows_avx512(base, &wt, a, b, recv, send, n, h, first, out) };
+            return unsafe { edge_rows_avx512(base, a, b, recv, send, n, h, first, out) };
         } else if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { edge_rows_avx2(base, &wt, a, b, recv, send, n, h, first, out) };
+            return unsafe { edge_rows_avx2(base, a, b, recv, send, n, h, first, out) };
         }
-        edge_rows(base, &wt, a, b, recv, send, n, h, first, out)
+        edge_rows(base, a, b, recv, send, n, h, first, out)
     };
     split_rows(out, h, threads_for(e * h), &|t, parts| even_split(e, t, parts), &run);
 }
@@ -298,22 +296,22 @@ fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
-    edge_rows(base, wt, a, b, recv, send, n, h, first, out)
+unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+    edge_rows(base, a, b, recv, send, n, h, first, out)
 }
 
 /// [`edge_rows`] compiled for AVX-512 (16 lanes, and one instruction for bfloat16's narrowing).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx512<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
-    edge_rows(base, wt, a, b, recv, send, n, h, first, out)
+unsafe fn edge_rows_avx512<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+    edge_rows(base, a, b, recv, send, n, h, first, out)
 }
 
 /// Edges `first..` into `out` (whole rows of `h`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     let mut lin = vec![0.0f32; h];
     for (i, o) in out.chunks_exact_mut(h).enumerate() {
         let edge = first + i;
@@ -329,7 +327,7 @@ fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, wt: &[f32], a: &[N], b: 
                     *o = O::put(relu(v.get() + a.get() + b.get()));
                 }
             }
-            Base::Linear { x, bias, k, .. } => {
+            Base::Linear { x, wt, bias, k } => {
                 let xe = &x[edge * k..(edge + 1) * k];
                 match bias {
                     Some(bias) => lin.copy_from_slice(bias),
@@ -573,6 +571,7 @@ mod team {
     }
 
     /// Whether the kernels found libgomp's team (else they run on scoped threads).
+    #[cfg(test)]
     pub fn uses_openmp() -> bool {
         omp().is_some()
     }
