@@ -17,6 +17,7 @@
 //! `--lstm-objects-only` (random-weight networks without the tools' summary in the physics LSTM:
 //! the network, and the random draws, of the benchmarks before it), `--system-malloc` (glibc's
 //! default mmap/trim thresholds instead of [`robopack_model::alloc::keep_freed_memory`]),
+//! `--estimator-only` (the estimator steps, no rollouts),
 //! `--unfused` (libtorch ops only, without [`robopack_model::fused`]'s kernels: the form before
 //! them; by default a 40-path float32 rollout and the estimator step are also run unfused, to
 //! measure what the kernels change).
@@ -62,6 +63,8 @@ fn main() {
     println!("per-edge kernels: {}", if unfused { "libtorch ops (--unfused)" } else { "fused (robopack_model::fused)" });
     let quick = args.iter().any(|a| a == "--quick");
     let whole = args.iter().any(|a| a == "--whole");
+    // `--estimator-only`: the estimator steps without the rollouts (seconds instead of minutes).
+    let estimator_only = args.iter().any(|a| a == "--estimator-only");
     // `--lstm-objects-only`: the random-weight networks without the tools' summary in the LSTM.
     let objects_only = args.iter().any(|a| a == "--lstm-objects-only");
     let runs: usize = args.iter().position(|a| a == "--runs").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(3);
@@ -147,6 +150,7 @@ fn main() {
             ms
         };
 
+        if !estimator_only {
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
         // B paths of H steps: the tools move 4 mm per step in a direction per path.
         let dirs = Tensor::rand([b, 1, 1, 3], (Kind::Float, Device::Cpu)) - 0.5;
@@ -232,6 +236,7 @@ fn main() {
         // The motion the rollout predicts, for scale.
         let moved = (&reference.select(1, h - 1) - &objects).norm_scalaropt_dim(2, [-1], false);
         println!("  predicted motion after {h} steps (float32): mean {:.2} mm, max {:.2} mm", moved.mean(Kind::Float).double_value(&[]) * 1e3, moved.max().double_value(&[]) * 1e3);
+        }
 
         // Last, so that its random draws leave the rollout's paths as before: the same estimator
         // step with its graph network in bfloat16; the LSTM and the physics head,

@@ -34,12 +34,19 @@
 //! starts at the second layer (the same function as a first layer on the concatenated input).
 //! At inference on the CPU (no gradient), the gather-add-activation of those first layers and
 //! the activation-mean into receivers run as [`crate::fused`] kernels instead of separate
-//! libtorch ops; training keeps the autograd ops.
+//! libtorch ops; training keeps the autograd ops. The weights those forms derive (folded pairs,
+//! stacked node parts, bfloat16 copies) are cached between inference calls
+//! ([`DerivedWeights`]), and the small per-step work on a few rows (the radius graph, the edge
+//! selection and degrees, the Euler matrices, the LSTM's gates) runs in plain loops there: at
+//! batch 1 each libtorch op's fixed cost (~5 us) outweighs its work.
 //!
 //! The heads' last layers start at zero, so an untrained network predicts "no motion" and "no
 //! physics change" rather than a saturated tanh.
 //!
 //! Node order in a scene: object 0's points, object 1's, ..., then tool 0's, tool 1's.
+
+use std::cell::RefCell;
+use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, RNN};
@@ -157,36 +164,6 @@ impl SplitMlp {
         h
     }
 
-    /// The input of the last layer (everything but its matrix product) from the activated first
-    /// layer; needs 2+ layers.
-    fn hidden_from_activated(&self, act: Tensor, products: Kind) -> Tensor {
-        let n = self.rest.len();
-        let (pre, bias) = self.hidden_from_activated_upto(act, n - 1, products);
-        match n {
-            1 => pre,
-            _ => self.activation.apply_with_bias(pre, bias.as_ref()),
-        }
-    }
-
-    /// The output of layer `l{layers}` before its activation, as (product, bias still to add):
-    /// where [`fused`] applies, each product is taken without its bias and the bias added in
-    /// the pass that activates it (libtorch adds a bias to a bfloat16 product in a pass of its
-    /// own); otherwise the bias is already in and the second value is `None`. `act` itself for
-    /// `layers == 0`. With the kernels, the products are taken in kind `products` (the weights
-    /// converted: bfloat16 products in a float32 network).
-    fn hidden_from_activated_upto(&self, act: Tensor, layers: usize, products: Kind) -> (Tensor, Option<Tensor>) {
-        let split = self.rest.first().is_some_and(|l| fused::applies(&l.ws));
-        let mut h = act;
-        for (i, l) in self.rest[..layers].iter().enumerate() {
-            let (y, bias) = if split { (h.to_kind(products).linear(&l.ws.to_kind(products), None::<&Tensor>), l.bs.as_ref().map(|b| b.shallow_clone())) } else { (l.forward(&h), None) };
-            if i + 1 == layers {
-                return (y, bias);
-            }
-            h = self.activation.apply_with_bias(y, bias.as_ref());
-        }
-        (h, None)
-    }
-
     /// `next(last(x))` as one linear map `(W, b)` with `W = W_next W_last`,
     /// `b = W_next b_last (+ b_next)`: two matrix products with nothing between them, folded.
     fn fold_last_into(&self, next: &nn::Linear) -> (Tensor, Tensor) {
@@ -213,6 +190,49 @@ struct GraphNet {
     /// The kind of the per-edge products at inference, where it differs from the weights' (see
     /// [`Predictor::set_edge_products`]).
     edge_products: Option<Kind>,
+    /// The inference path's [`DerivedWeights`], kept while the weights they come from are
+    /// unchanged.
+    derived: RefCell<Option<Rc<DerivedWeights>>>,
+}
+
+/// What [`GraphNet::propagate_with`] computes from the weights before it touches the graph:
+/// - the linear maps that follow one another with nothing between them, folded (the edge
+///   encoder's last layer into the effect MLP's edge part, the effect MLP's last layer into the
+///   node update's effect part);
+/// - the node parts that read the same input, stacked into one matrix product (the edge
+///   encoder's receiver and sender parts and the node update's code part read the node codes;
+///   the effect MLP's receiver and sender parts read the node states);
+/// - with the fused kernels (`split`): the per-edge weights in the per-edge products' kind, their
+///   biases kept apart for the pass that activates them, and the folded edge bias moved into the
+///   receivers' part of the effect MLP (every edge's first layer sums both: the same function).
+///
+/// At inference the same numbers serve every call until a weight changes (an optimiser step, a
+/// load, a copy: each bumps the weight's version counter), so they are cached, keyed on every
+/// source weight's storage and version ([`GraphNet::derived_weights`]); with gradients recorded
+/// they are recomputed, and differentiated through, on every call.
+#[derive(Debug)]
+struct DerivedWeights {
+    key: Vec<(usize, i64)>,
+    products: Kind,
+    split: bool,
+    /// Node codes -> `[edge encoder receiver part | sender part | node update code part]`.
+    code_w: Tensor,
+    code_b: Tensor,
+    /// The edge encoder's hidden layers after the first (all but the last).
+    edge_hidden: Vec<(Tensor, Option<Tensor>)>,
+    /// The edge encoder's last layer folded into the effect MLP's edge part.
+    w_edge: Tensor,
+    /// Its bias, per edge (`None` where `split` moved it into `state_b`).
+    b_edge: Option<Tensor>,
+    /// Node states -> `[effect receiver part | sender part]`.
+    state_w: Tensor,
+    state_b: Option<Tensor>,
+    /// The effect MLP's hidden layers after the first (all but the last).
+    effect_hidden: Vec<(Tensor, Option<Tensor>)>,
+    /// The effect MLP's last layer folded into the node update's effect part, transposed
+    /// (`[H, H]`, for `addmm`), and its bias.
+    w_eff_t: Tensor,
+    b_eff: Tensor,
 }
 
 impl GraphNet {
@@ -238,7 +258,66 @@ impl GraphNet {
             residual_head,
             cfg: cfg.clone(),
             edge_products: None,
+            derived: RefCell::new(None),
         })
+    }
+
+    /// Every weight [`DerivedWeights`] is computed from.
+    fn derived_sources(&self) -> Vec<&Tensor> {
+        let mut out = Vec::new();
+        for l in self.edge_encoder.first[1..].iter().chain(&self.edge_encoder.rest).chain(&self.effect.first).chain(&self.effect.rest).chain(&self.node_update.first) {
+            out.push(&l.ws);
+            out.extend(l.bs.as_ref());
+        }
+        out
+    }
+
+    /// The [`DerivedWeights`] for per-edge products of kind `products`: cached at inference on the
+    /// CPU (see there), recomputed otherwise. Needs 2+ MLP layers.
+    fn derived_weights(&self, products: Kind, split: bool) -> Rc<DerivedWeights> {
+        let cacheable = fused::applies(&self.edge_encoder.rest[0].ws);
+        let key: Vec<(usize, i64)> = match cacheable {
+            true => self.derived_sources().iter().map(|t| (t.data_ptr() as usize, t.internal_version())).collect(),
+            false => Vec::new(),
+        };
+        if cacheable {
+            if let Some(d) = self.derived.borrow().as_ref().filter(|d| d.key == key && d.products == products && d.split == split) {
+                return d.clone();
+            }
+        }
+        let h = self.cfg.hidden_dim;
+        let zeros = |n: i64| Tensor::zeros([n], (self.kind(), self.edge_encoder.rest[0].ws.device()));
+        let (ee, eff, nu) = (&self.edge_encoder, &self.effect, &self.node_update);
+        let code_w = Tensor::cat(&[&ee.first[1].ws, &ee.first[2].ws, &nu.first[0].ws], 0);
+        let code_b = Tensor::cat(&[zeros(2 * h), nu.first[0].bs.as_ref().map_or_else(|| zeros(h), |b| b.shallow_clone())], 0);
+        // With the kernels, the per-edge products' weights in their kind and the biases apart.
+        let hidden = |layers: &[nn::Linear]| layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>();
+        let (w_edge, b_edge) = ee.fold_last_into(&eff.first[0]);
+        let state_w = Tensor::cat(&[&eff.first[1].ws, &eff.first[2].ws], 0);
+        let (state_b, b_edge) = match split {
+            true => (Some(Tensor::cat(&[b_edge, zeros(h)], 0)), None),
+            false => (None, Some(b_edge)),
+        };
+        let (w_eff, b_eff) = eff.fold_last_into(&nu.first[1]);
+        let d = Rc::new(DerivedWeights {
+            key,
+            products,
+            split,
+            code_w,
+            code_b,
+            edge_hidden: hidden(&ee.rest[..ee.rest.len() - 1]),
+            w_edge: if split { w_edge.to_kind(products) } else { w_edge },
+            b_edge,
+            state_w,
+            state_b,
+            effect_hidden: hidden(&eff.rest[..eff.rest.len() - 1]),
+            w_eff_t: w_eff.tr(),
+            b_eff,
+        });
+        if cacheable {
+            *self.derived.borrow_mut() = Some(d.clone());
+        }
+        d
     }
 
     /// The kind the weights are stored in (`Float`, or `BFloat16` for a planner's copy).
@@ -262,7 +341,8 @@ impl GraphNet {
     /// - the effect MLP's last layer, the mean over incoming edges and the node propagator's
     ///   effect part are linear too, so the mean is taken over the last layer's *input* and the
     ///   folded map applied once per node instead of once per edge (a node without incoming
-    ///   edges gets 0, as before: the folded bias is masked by "has an edge").
+    ///   edges gets 0, as before: the folded bias is masked by "has an edge");
+    /// - the node parts that read the same input are one matrix product ([`DerivedWeights`]).
     ///
     /// [`GraphNet::propagate_plain`] is the literal form; a test checks they agree.
     fn propagate_with(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
@@ -270,57 +350,96 @@ impl GraphNet {
             return self.propagate_plain(x, graph, layout, prune_last);
         }
         let kind = self.kind();
-        // The per-edge tensors' kind: the weights', or bfloat16 products in a float32 network
-        // where the kernels apply (node-level work stays in the weights' kind).
+        // With the fused kernels, the per-edge products are taken without their bias, which the
+        // kernel that activates them adds (libtorch's bias pass over the edges costs as much as a
+        // kernel); the per-edge tensors' kind is the weights', or bfloat16 products in a float32
+        // network (node-level work stays in the weights' kind).
+        let split = fused::applies(&self.edge_encoder.rest[0].ws);
         let ek = match self.edge_products {
-            Some(k) if fused::applies(&self.edge_encoder.rest[0].ws) && self.cfg.activation == Activation::Relu => k,
+            Some(k) if split && self.cfg.activation == Activation::Relu => k,
             _ => kind,
         };
+        let w = self.derived_weights(ek, split);
+        let hd = self.cfg.hidden_dim;
         let code = self.node_encoder.forward(&x.to_kind(kind));
+        let code_parts = code.linear(&w.code_w, Some(&w.code_b));
         // The edge encoder: first layer (features inline, node parts gathered), activated.
         let first = &self.edge_encoder.first;
         let edge_act = self.first_activated(
             EdgeBase::Linear { x: &graph.features, w: &first[0].ws, bias: first[0].bs.as_ref() },
             || self.edge_encoder.part(0, &graph.features.to_kind(kind)),
-            &self.edge_encoder.part(1, &code),
-            &self.edge_encoder.part(2, &code),
+            &code_parts.narrow(1, 0, hd),
+            &code_parts.narrow(1, hd, hd),
             &graph.receivers,
             &graph.senders,
             ek,
         );
-        let (w_edge, b_edge) = self.edge_encoder.fold_last_into(&self.effect.first[0]);
-        // With the fused kernels the per-edge product goes without its bias, which is added to
-        // the receivers' part instead: every edge's first layer sums both, so the same function
-        // (libtorch's bias pass over the edges costs as much as the first layer's kernel).
-        let bias_per_node = fused::applies(&w_edge);
-        let edge_hidden = self.edge_encoder.hidden_from_activated(edge_act, ek);
-        let edge_part = if bias_per_node { edge_hidden.linear(&w_edge.to_kind(ek), None::<&Tensor>) } else { edge_hidden.linear(&w_edge, Some(&b_edge)) };
-        let (w_eff, b_eff) = self.effect.fold_last_into(&self.node_update.first[1]);
-        let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, x.device()));
-        let degree = aggregate(&ones, graph);
-        let inv_degree = degree.clamp_min(1.0).reciprocal().to_kind(kind);
-        let code_part = self.node_update.part(0, &code);
+        let edge_hidden = self.hidden_layers(edge_act, &w.edge_hidden, w.split);
+        let edge_part = edge_hidden.linear(&w.w_edge, w.b_edge.as_ref());
+        let inv_degree = inverse_degree(graph).to_kind(kind);
+        let code_part = code_parts.narrow(1, 2 * hd, hd);
+        // The node update's part that does not change from step to step: the code's, and the
+        // folded effect bias for the nodes that receive an effect (all but isolated ones; object
+        // nodes only in a pruned last step), per set of receivers.
+        let fixed_part = |receivers: &Tensor| Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, receivers, 1.0) * w.b_eff.unsqueeze(0) + &code_part;
+        let mut fixed: Option<Tensor> = None;
         let mut h = code.shallow_clone();
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
-            let (rows, receivers, senders) = step_edges(graph, layout, prune_last && step + 1 == steps);
+            let pruned = prune_last && step + 1 == steps;
+            let (rows, receivers, senders) = step_edges(graph, layout, pruned);
+            let state_parts = h.linear(&w.state_w, w.state_b.as_ref());
             let act = self.first_activated(
                 EdgeBase::Rows { values: &edge_part, rows: rows.as_ref() },
                 || rows.as_ref().map_or_else(|| edge_part.shallow_clone(), |r| edge_part.index_select(0, r)),
-                &if bias_per_node { self.effect.part(1, &h) + &b_edge } else { self.effect.part(1, &h) },
-                &self.effect.part(2, &h),
+                &state_parts.narrow(1, 0, hd),
+                &state_parts.narrow(1, hd, hd),
                 &receivers,
                 &senders,
                 ek,
             );
-            let mean_hidden = self.mean_effect_hidden(act, &receivers, &inv_degree, graph.num_nodes, ek);
-            // Nodes that receive an effect this step (all but isolated ones; object nodes only in
-            // a pruned last step) get the folded bias.
-            let has_edge = Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, &receivers, 1.0);
-            let update = &code_part + mean_hidden.linear(&w_eff, None::<&Tensor>) + has_edge * b_eff.unsqueeze(0);
+            let mean_hidden = self.mean_effect_hidden(act, &w, &receivers, &inv_degree, graph.num_nodes);
+            let base = match (&fixed, pruned) {
+                (Some(f), false) => f.shallow_clone(),
+                (_, true) => fixed_part(&receivers),
+                (None, false) => {
+                    let f = fixed_part(&receivers);
+                    fixed = Some(f.shallow_clone());
+                    f
+                }
+            };
+            let update = base.addmm(&mean_hidden, &w.w_eff_t);
             h = self.cfg.activation.apply(&update) + h;
         }
         h
+    }
+
+    /// `layers` in turn on the activated `act`, each activated; with `split` the products are
+    /// taken without their bias and in the weights' kind, the bias added in the pass that
+    /// activates them ([`Activation::apply_with_bias`]).
+    fn hidden_layers(&self, act: Tensor, layers: &[(Tensor, Option<Tensor>)], split: bool) -> Tensor {
+        let (pre, bias) = self.hidden_layers_pre(act, layers, split);
+        match layers.len() {
+            0 => pre,
+            _ => self.cfg.activation.apply_with_bias(pre, bias.as_ref()),
+        }
+    }
+
+    /// As [`GraphNet::hidden_layers`] but the last layer's output before its activation, as
+    /// (product, bias still to add); `act` itself for no layers.
+    fn hidden_layers_pre(&self, act: Tensor, layers: &[(Tensor, Option<Tensor>)], split: bool) -> (Tensor, Option<Tensor>) {
+        let mut h = act;
+        for (i, (ws, bs)) in layers.iter().enumerate() {
+            let (y, bias) = match split {
+                true => (h.to_kind(ws.kind()).linear(ws, None::<&Tensor>), bs.as_ref().map(|b| b.shallow_clone())),
+                false => (h.linear(ws, bs.as_ref()), None),
+            };
+            if i + 1 == layers.len() {
+                return (y, bias);
+            }
+            h = self.cfg.activation.apply_with_bias(y, bias.as_ref());
+        }
+        (h, None)
     }
 
     /// `act(base + a[receivers] + b[senders])`: the fused kernel where it applies (ReLU, CPU, no
@@ -338,19 +457,13 @@ impl GraphNet {
     /// The mean over each node's incoming edges of the effect MLP's last-layer input, given the
     /// activated first layer `act` `[E, H]` -> `[N, H]`. With ReLU the last activation is fused
     /// with the mean where the kernel applies.
-    fn mean_effect_hidden(&self, act: Tensor, receivers: &Tensor, inv_degree: &Tensor, num_nodes: i64, products: Kind) -> Tensor {
+    fn mean_effect_hidden(&self, act: Tensor, w: &DerivedWeights, receivers: &Tensor, inv_degree: &Tensor, num_nodes: i64) -> Tensor {
         let kind = self.kind();
-        let rest = &self.effect.rest;
         // The last layer's input before its activation (and its bias when still to add): `act`
         // itself for 2 layers (already activated; ReLU is idempotent, so the fused mean may
         // apply it again).
-        let (pre, bias, activated) = match rest.len() {
-            1 => (act, None, true),
-            n => {
-                let (pre, bias) = self.effect.hidden_from_activated_upto(act, n - 1, products);
-                (pre, bias, false)
-            }
-        };
+        let activated = w.effect_hidden.is_empty();
+        let (pre, bias) = self.hidden_layers_pre(act, &w.effect_hidden, w.split);
         if self.cfg.activation == Activation::Relu {
             if let Some(mean) = fused::relu_mean_into_receivers(&pre, bias.as_ref(), receivers, inv_degree, num_nodes, kind) {
                 return mean;
@@ -417,24 +530,95 @@ impl GraphNet {
     }
 }
 
+/// `1 / max(1, incoming edges)` per node, `[N, 1]` float32: counted in one loop on the CPU at
+/// inference (five libtorch ops otherwise).
+fn inverse_degree(graph: &Graph) -> Tensor {
+    if fused::enabled() && graph.receivers.device() == Device::Cpu && !graph.features.requires_grad() {
+        let mut count = vec![0u32; graph.num_nodes as usize];
+        for r in Vec::<i64>::try_from(&graph.receivers).unwrap_or_default() {
+            count[r as usize] += 1;
+        }
+        let inv: Vec<f32> = count.iter().map(|&c| 1.0 / c.max(1) as f32).collect();
+        return Tensor::from_slice(&inv).view([graph.num_nodes, 1]);
+    }
+    let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, graph.receivers.device()));
+    aggregate(&ones, graph).clamp_min(1.0).reciprocal()
+}
+
 /// The edges a propagation step computes: all, or (`to_objects_only`) those ending at an object
 /// node, as (which of the graph's edges, `None` for all; receivers; senders).
 fn step_edges(graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Option<Tensor>, Tensor, Tensor) {
-    if to_objects_only {
-        let keep = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
-        let (receivers, senders) = (graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep));
-        (Some(keep), receivers, senders)
-    } else {
-        (None, graph.receivers.shallow_clone(), graph.senders.shallow_clone())
+    match (to_objects_only, fused::enabled() && graph.receivers.device() == Device::Cpu) {
+        (true, true) => edges_to_objects_direct(graph, layout),
+        (true, false) => edges_to_objects_ops(graph, layout),
+        (false, _) => (None, graph.receivers.shallow_clone(), graph.senders.shallow_clone()),
     }
+}
+
+/// The edges that end at an object node, in one loop on the CPU (six libtorch ops otherwise).
+fn edges_to_objects_direct(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
+    let (receivers, senders) = (Vec::<i64>::try_from(&graph.receivers).unwrap_or_default(), Vec::<i64>::try_from(&graph.senders).unwrap_or_default());
+    let (mut keep, mut r, mut s) = (Vec::new(), Vec::new(), Vec::new());
+    for (e, (&rv, &sv)) in receivers.iter().zip(&senders).enumerate() {
+        if rv.rem_euclid(layout.nodes()) < layout.object_nodes() {
+            keep.push(e as i64);
+            r.push(rv);
+            s.push(sv);
+        }
+    }
+    (Some(Tensor::from_slice(&keep)), Tensor::from_slice(&r), Tensor::from_slice(&s))
+}
+
+/// [`edges_to_objects_direct`] in libtorch ops (any device).
+fn edges_to_objects_ops(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
+    let keep = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
+    let (receivers, senders) = (graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep));
+    (Some(keep), receivers, senders)
 }
 
 /// Rotation matrices `[.., 3, 3]` and translations `[.., 3]` from raw head outputs `[.., 6]`:
 /// Euler angles `tanh(raw[0..3]) x bound` (R = Rz(c) Ry(b) Rx(a)) and `tanh(raw[3..6]) x bound`.
 pub fn bounded_transform(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
+    if raw.kind() == Kind::Float && fused::applies(raw) {
+        bounded_transform_direct(raw, rotation_bound_deg, translation_bound_m)
+    } else {
+        bounded_transform_ops(raw, rotation_bound_deg, translation_bound_m)
+    }
+}
+
+/// [`bounded_transform`] in libtorch ops (differentiable).
+fn bounded_transform_ops(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
     let angles = raw.narrow(-1, 0, 3).tanh() * rotation_bound_deg.to_radians();
     let t = raw.narrow(-1, 3, 3).tanh() * translation_bound_m;
     (euler_to_matrix(&angles), t)
+}
+
+/// [`bounded_transform`] in a loop over the rows, for float32 CPU outputs that need no gradient
+/// (inference): the ~40 libtorch ops of the Euler matrices on a few rows cost ~0.1 ms.
+fn bounded_transform_direct(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
+    let size = raw.size();
+    let lead = &size[..size.len() - 1];
+    let v = Vec::<f32>::try_from(raw.detach().contiguous().view([-1])).expect("float32 head outputs");
+    let (rb, tb) = (rotation_bound_deg.to_radians() as f32, translation_bound_m as f32);
+    let (mut r, mut t) = (Vec::with_capacity(v.len() / 6 * 9), Vec::with_capacity(v.len() / 2));
+    for row in v.chunks_exact(6) {
+        let (a, b, c) = (row[0].tanh() * rb, row[1].tanh() * rb, row[2].tanh() * rb);
+        let (ca, sa, cb, sb, cc, sc) = (a.cos(), a.sin(), b.cos(), b.sin(), c.cos(), c.sin());
+        r.extend_from_slice(&[
+            cc * cb,
+            cc * sb * sa - sc * ca,
+            cc * sb * ca + sc * sa,
+            sc * cb,
+            sc * sb * sa + cc * ca,
+            sc * sb * ca - cc * sa,
+            -sb,
+            cb * sa,
+            cb * ca,
+        ]);
+        t.extend(row[3..].iter().map(|x| x.tanh() * tb));
+    }
+    let shape = |tail: &[i64]| lead.iter().chain(tail).copied().collect::<Vec<i64>>();
+    (Tensor::from_slice(&r).view(shape(&[3, 3]).as_slice()).to_device(raw.device()), Tensor::from_slice(&t).view(shape(&[3]).as_slice()).to_device(raw.device()))
 }
 
 /// `R = Rz(angles[2]) Ry(angles[1]) Rx(angles[0])`, `[.., 3] -> [.., 3, 3]`.
@@ -592,27 +776,43 @@ impl Estimator {
     /// One LSTM step written out per layer (PyTorch's gate order i, f, g, o: `c' = f c + i g`,
     /// `h' = o tanh(c')`), for inference on the CPU: libtorch's `lstm` op takes about as long for
     /// this one step of a few rows as the graph network's edge encoder (0.8 ms here, its set-up
-    /// dominating). `None` where gradients are recorded or the weights are not on the CPU: the
-    /// caller runs the op. A test checks the two agree.
+    /// dominating). The gates' element-wise work is one loop over the rows. `None` where
+    /// gradients are recorded or the weights are not float32 on the CPU: the caller runs the op.
+    /// A test checks the two agree.
     fn lstm_step_direct(&self, input: &Tensor, state: &nn::LSTMState) -> Option<nn::LSTMState> {
         let w0 = &self.lstm_weights.first()?[0];
         if !fused::applies(w0) {
             return None;
         }
+        if w0.kind() != Kind::Float || input.kind() != Kind::Float {
+            return None;
+        }
         let (h0, c0) = (state.h(), state.c());
-        let (mut hs, mut cs) = (Vec::with_capacity(self.lstm_weights.len()), Vec::with_capacity(self.lstm_weights.len()));
+        let size = h0.size();
+        let (rows, width) = (size[1] as usize, size[2] as usize);
+        // The gates' element-wise work (three sigmoids, two tanh, the products) in one loop over
+        // the few rows: a dozen libtorch ops of 2 x 150 numbers each cost more than their work.
+        let c_all = Vec::<f32>::try_from(c0.contiguous().view([-1])).ok()?;
+        let (mut h_all, mut c_new_all) = (Vec::with_capacity(c_all.len()), Vec::with_capacity(c_all.len()));
+        let sigmoid = |v: f32| 1.0 / (1.0 + (-v).exp());
         let mut x = input.shallow_clone();
         for (l, [w_ih, w_hh, b_ih, b_hh]) in self.lstm_weights.iter().enumerate() {
-            let (h, c) = (h0.get(l as i64), c0.get(l as i64));
-            let gates = x.linear(w_ih, Some(b_ih)) + h.linear(w_hh, Some(b_hh));
-            let g = gates.chunk(4, 1);
-            let c_new = g[1].sigmoid() * &c + g[0].sigmoid() * g[2].tanh();
-            let h_new = g[3].sigmoid() * c_new.tanh();
-            x = h_new.shallow_clone();
-            hs.push(h_new);
-            cs.push(c_new);
+            let gates = x.linear(w_ih, Some(b_ih)) + h0.get(l as i64).linear(w_hh, Some(b_hh));
+            let gates = Vec::<f32>::try_from(gates.contiguous().view([-1])).ok()?;
+            let first = h_all.len();
+            for r in 0..rows {
+                let g = &gates[r * 4 * width..(r + 1) * 4 * width];
+                let c = &c_all[(l * rows + r) * width..(l * rows + r + 1) * width];
+                for j in 0..width {
+                    let c_new = sigmoid(g[width + j]) * c[j] + sigmoid(g[j]) * g[2 * width + j].tanh();
+                    h_all.push(sigmoid(g[3 * width + j]) * c_new.tanh());
+                    c_new_all.push(c_new);
+                }
+            }
+            x = Tensor::from_slice(&h_all[first..]).view([rows as i64, width as i64]);
         }
-        Some(nn::LSTMState((Tensor::stack(&hs, 0), Tensor::stack(&cs, 0))))
+        let shape = [self.lstm_weights.len() as i64, rows as i64, width as i64];
+        Some(nn::LSTMState((Tensor::from_slice(&h_all).view(shape), Tensor::from_slice(&c_new_all).view(shape))))
     }
 }
 
@@ -894,6 +1094,63 @@ mod tests {
         }
         // Over 200 seeds the worst was 8.3e-7 of the scale: the bound leaves 100x for other CPUs.
         println!("worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn the_cached_derived_weights_follow_every_weight_change() {
+        let _rng = crate::seeded_torch(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let l = layout();
+        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+        let (objects, tools, _) = scene(1);
+        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+        let x = Tensor::randn([l.nodes(), 22], (Kind::Float, Device::Cpu));
+        let folded = || tch::no_grad(|| net.propagate_with(&x, &graph, &l, false));
+        let first = folded();
+        let cached = net.derived.borrow().clone().expect("inference caches the derived weights");
+        assert!(Rc::ptr_eq(&cached, &tch::no_grad(|| net.derived_weights(Kind::Float, true))), "unchanged weights reuse the cache");
+        // An in-place change of any source weight (an optimiser step, a load) is seen: one of
+        // each folded pair, a stacked part and a hidden layer's bias, in turn.
+        let mut previous = first;
+        for name in ["edge_encoder.l2.weight", "node_update.l0_part1.weight", "effect.l0_part2.weight", "effect.l1.bias", "node_update.l0_part0.bias"] {
+            let v = vs.variables().remove(name).unwrap_or_else(|| panic!("no variable {name}"));
+            tch::no_grad(|| {
+                let _ = v.shallow_clone().g_add_(&(v.randn_like() * 0.1));
+            });
+            let now = folded();
+            let literal = net.propagate_plain(&x, &graph, &l, false);
+            let scale = literal.abs().max().double_value(&[]);
+            assert!((&now - &literal).abs().max().double_value(&[]) <= 1e-4 * scale, "{name}: the cached form missed the change");
+            assert!((&now - &previous).abs().max().double_value(&[]) > 1e-3 * scale, "{name}: the change should move the output");
+            previous = now;
+        }
+    }
+
+    #[test]
+    fn the_direct_bounded_transform_equals_the_libtorch_one() {
+        let _rng = crate::seeded_torch(5);
+        let raw = Tensor::randn([4, 3, 6], (Kind::Float, Device::Cpu)) * 2.0;
+        let (r, t) = bounded_transform_direct(&raw, 30.0, 0.05);
+        let (r_ops, t_ops) = bounded_transform_ops(&raw, 30.0, 0.05);
+        assert_eq!((r.size(), t.size()), (vec![4, 3, 3, 3], vec![4, 3, 3]));
+        assert!(r.allclose(&r_ops, 1e-5, 1e-6, false), "rotations differ by {}", (&r - &r_ops).abs().max());
+        assert!(t.allclose(&t_ops, 1e-5, 1e-7, false), "translations differ by {}", (&t - &t_ops).abs().max());
+        // Outputs that need a gradient take the libtorch form.
+        assert!(bounded_transform(&raw.set_requires_grad(true), 30.0, 0.05).0.requires_grad());
+    }
+
+    #[test]
+    fn the_direct_edge_selection_and_degree_equal_the_libtorch_ones() {
+        let (objects, tools, _) = scene(3);
+        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+        let (direct, ops) = (edges_to_objects_direct(&graph, &layout()), edges_to_objects_ops(&graph, &layout()));
+        let ints = |t: &Tensor| Vec::<i64>::try_from(t).unwrap();
+        assert!(ints(&direct.1).len() > 100 && ints(&direct.1).len() < graph.num_edges() as usize);
+        assert_eq!(ints(direct.0.as_ref().unwrap()), ints(ops.0.as_ref().unwrap()));
+        assert_eq!((ints(&direct.1), ints(&direct.2)), (ints(&ops.1), ints(&ops.2)));
+        let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, Device::Cpu));
+        let want = aggregate(&ones, &graph).clamp_min(1.0).reciprocal();
+        assert!(inverse_degree(&graph).allclose(&want, 1e-7, 0.0, false));
     }
 
     #[test]

@@ -327,6 +327,18 @@ fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: 
                     *o = O::put(relu(v.get() + a.get() + b.get()));
                 }
             }
+            Base::Linear { x, wt, bias: Some(bias), k: 4 } => {
+                // The edge features' K = 4 in one pass, summed in the order of the general
+                // form below (bias, then x_0 w_0 .. x_3 w_3, then a and b): the same numbers.
+                let xe = &x[edge * 4..edge * 4 + 4];
+                let (w0, w1, w2, w3) = (&wt[..h], &wt[h..2 * h], &wt[2 * h..3 * h], &wt[3 * h..4 * h]);
+                let (x0, x1, x2, x3) = (xe[0], xe[1], xe[2], xe[3]);
+                let weights = w0.iter().zip(w1).zip(w2).zip(w3).map(|(((a, b), c), d)| (*a, *b, *c, *d));
+                for ((((o, bias), (w0, w1, w2, w3)), a), b) in o.iter_mut().zip(&bias[..h]).zip(weights).zip(ar).zip(bs) {
+                    let l = bias + x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3;
+                    *o = O::put(relu(l + a.get() + b.get()));
+                }
+            }
             Base::Linear { x, wt, bias, k } => {
                 let xe = &x[edge * k..(edge + 1) * k];
                 match bias {

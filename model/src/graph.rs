@@ -31,8 +31,20 @@ impl Graph {
 
 /// Every ordered pair `(i, j)`, `i != j`, of the same scene with `|p_i - p_j| < radius`.
 /// `positions` is `[B, N, 3]`. The edge set is not differentiable (a pair is in or out); the
-/// features are.
+/// features are. At inference (float32 on the CPU, no gradient) the pairs are tested in plain
+/// loops ([`radius_graph_direct`]); otherwise in libtorch ops ([`radius_graph_ops`]); a test
+/// checks they agree.
 pub fn radius_graph(positions: &Tensor, radius: f64) -> Graph {
+    if positions.kind() == Kind::Float && crate::fused::applies(positions) {
+        radius_graph_direct(positions, radius)
+    } else {
+        radius_graph_ops(positions, radius)
+    }
+}
+
+/// [`radius_graph`] in libtorch ops: the pairwise distances as a `[B, N, N]` tensor, its
+/// nonzeros, gathers for the features (differentiable).
+fn radius_graph_ops(positions: &Tensor, radius: f64) -> Graph {
     let size = positions.size();
     let (b, n) = (size[0], size[1]);
     let device = positions.device();
@@ -52,6 +64,44 @@ pub fn radius_graph(positions: &Tensor, radius: f64) -> Graph {
     let norm = rel.norm_scalaropt_dim(2, [-1i64].as_slice(), true);
     let features = Tensor::cat(&[rel, norm], 1);
     Graph { receivers, senders, features, num_nodes: b * n }
+}
+
+/// [`radius_graph`] in plain loops over the pairs, for float32 CPU positions whose features need
+/// no gradient (inference): the same edges in the same order and the same features as
+/// [`radius_graph_ops`] (the squared distance compared in float32, as there). At batch 1 the
+/// dozen libtorch ops cost ~0.35 ms for 80 nodes; this takes a few microseconds.
+fn radius_graph_direct(positions: &Tensor, radius: f64) -> Graph {
+    let size = positions.size();
+    let (b, n) = (size[0] as usize, size[1] as usize);
+    let p = Vec::<f32>::try_from(positions.detach().contiguous().view([-1])).expect("float32 positions");
+    let (r, r2) = (radius as f32, (radius * radius) as f32);
+    let (mut receivers, mut senders, mut features) = (Vec::new(), Vec::new(), Vec::new());
+    for scene in 0..b {
+        let pts = &p[scene * n * 3..(scene + 1) * n * 3];
+        for i in 0..n {
+            let pi = &pts[i * 3..i * 3 + 3];
+            for j in 0..n {
+                let pj = &pts[j * 3..j * 3 + 3];
+                let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
+                if i == j || d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= r2 {
+                    continue;
+                }
+                receivers.push((scene * n + i) as i64);
+                senders.push((scene * n + j) as i64);
+                let rel = [d[0] / r, d[1] / r, d[2] / r];
+                let norm = (rel.iter().map(|&x| x as f64 * x as f64).sum::<f64>()).sqrt() as f32;
+                features.extend_from_slice(&[rel[0], rel[1], rel[2], norm]);
+            }
+        }
+    }
+    let e = receivers.len() as i64;
+    let device = positions.device();
+    Graph {
+        receivers: Tensor::from_slice(&receivers).to_device(device),
+        senders: Tensor::from_slice(&senders).to_device(device),
+        features: Tensor::from_slice(&features).view([e, 4]).to_device(device),
+        num_nodes: (b * n) as i64,
+    }
 }
 
 /// Sums `values` `[E, D]` into their receivers: `[num_nodes, D]`.
@@ -108,6 +158,24 @@ mod tests {
             }
             assert!((f[e * 4 + 3] - norm).abs() < 1e-5 && norm < 1.0);
         }
+    }
+
+    #[test]
+    fn the_direct_graph_equals_the_libtorch_one() {
+        let (b, n) = (4usize, 60usize);
+        let p = Tensor::from_slice(&positions(b, n, 11)).view([b as i64, n as i64, 3]);
+        let (direct, ops) = (radius_graph_direct(&p, 0.15), radius_graph_ops(&p, 0.15));
+        assert!(direct.num_edges() > 500, "{} edges", direct.num_edges());
+        assert_eq!(Vec::<i64>::try_from(&direct.receivers).unwrap(), Vec::<i64>::try_from(&ops.receivers).unwrap());
+        assert_eq!(Vec::<i64>::try_from(&direct.senders).unwrap(), Vec::<i64>::try_from(&ops.senders).unwrap());
+        assert_eq!(direct.num_nodes, ops.num_nodes);
+        let diff = (&direct.features - &ops.features).abs().max().double_value(&[]);
+        assert!(diff < 1e-6, "features differ by {diff}");
+        // Positions that need a gradient take the libtorch form, whose features carry it.
+        let q = p.set_requires_grad(true);
+        let g = radius_graph(&q, 0.15);
+        assert!(g.features.requires_grad());
+        assert_eq!(g.num_edges(), direct.num_edges());
     }
 
     #[test]
