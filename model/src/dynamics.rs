@@ -36,7 +36,7 @@
 //! the activation-mean into receivers run as [`crate::fused`] kernels instead of separate
 //! libtorch ops; training keeps the autograd ops. The weights those forms derive (folded pairs,
 //! stacked node parts, bfloat16 copies) are cached between inference calls
-//! ([`DerivedWeights`]), and the small per-step work on a few rows (the radius graph, the edge
+//! (`DerivedWeights`), and the small per-step work on a few rows (the radius graph, the edge
 //! selection and degrees, the Euler matrices, the LSTM's gates) runs in plain loops there: at
 //! batch 1 each libtorch op's fixed cost (~5 us) outweighs its work.
 //!

@@ -205,8 +205,9 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
     if senders.numel() != e {
         return None;
     }
-    // Everything as contiguous tensors kept alive for the slices below.
-    let (a, b, receivers, senders) = (a.contiguous(), b.contiguous(), receivers.contiguous(), senders.contiguous());
+    // Everything as contiguous tensors kept alive for the slices below; the node parts may be
+    // row views of a wider matrix (several parts from one product), read in place.
+    let (a, b, receivers, senders) = (row_major(a, h), row_major(b, h), receivers.contiguous(), senders.contiguous());
     let prepared = match base {
         EdgeBase::Rows { values, rows } => {
             if !cpu_without_grad(values) || !float(values.kind()) || values.dim() != 2 || values.size()[1] as usize != h {
@@ -254,11 +255,46 @@ pub fn gather_add_relu(base: &EdgeBase, a: &Tensor, b: &Tensor, receivers: &Tens
             }
         }
         by_kind!(values_kind, V => by_kind!(kind, N => by_kind!(out_kind, O => {
-            edge_kernel::<V, N, O>(&base_of::<V>(&prepared), slice_of(&a), slice_of(&b), recv, send, n, h, slice_of_mut(&out))
+            let (a, b) = (NodeRows { data: rows_of(&a.0, n, h, a.1), pitch: a.1 }, NodeRows { data: rows_of(&b.0, n, h, b.1), pitch: b.1 });
+            edge_kernel::<V, N, O>(&base_of::<V>(&prepared), a, b, recv, send, n, h, slice_of_mut(&out))
         })));
     }
     count_run();
     Some(out)
+}
+
+/// `[N, H]` node rows `pitch` elements apart (a row view of a wider matrix, or contiguous).
+#[derive(Clone, Copy)]
+struct NodeRows<'t, T> {
+    data: &'t [T],
+    pitch: usize,
+}
+
+impl<'t, T> NodeRows<'t, T> {
+    #[inline(always)]
+    fn row(&self, i: usize, h: usize) -> &'t [T] {
+        &self.data[i * self.pitch..i * self.pitch + h]
+    }
+}
+
+/// `t` (`[N, H]`) with unit column stride, as (the tensor, its row pitch): itself where its rows
+/// are already laid out along memory (a narrow of a wider row-major matrix), else a contiguous
+/// copy.
+fn row_major(t: &Tensor, h: usize) -> (Tensor, usize) {
+    match t.stride().as_slice() {
+        &[pitch, 1] if pitch as usize >= h => (t.shallow_clone(), pitch as usize),
+        _ => (t.contiguous(), h),
+    }
+}
+
+/// The `(n - 1) * pitch + h` elements from a tensor's first one: its `n` rows of `h`.
+///
+/// # Safety
+/// `t` is on the CPU, of the element type `T` stands for, its rows `pitch` apart in one storage
+/// (as [`row_major`] returns), and not written while the slice lives.
+unsafe fn rows_of<T>(t: &Tensor, n: usize, h: usize, pitch: usize) -> &[T] {
+    let len = if n == 0 { 0 } else { (n - 1) * pitch + h };
+    std::slice::from_raw_parts(t.data_ptr() as *const T, len)
 }
 
 /// [`EdgeBase`] as contiguous tensors kept alive while the kernel reads them.
@@ -275,7 +311,7 @@ enum Base<'t, T> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [O]) {
+fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: NodeRows<N>, b: NodeRows<N>, recv: &[i64], send: &[i64], n: usize, h: usize, out: &mut [O]) {
     let e = recv.len();
     let run = |first: usize, out: &mut [O]| {
         #[cfg(target_arch = "x86_64")]
@@ -296,7 +332,7 @@ fn edge_kernel<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: NodeRows<N>, b: NodeRows<N>, recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     edge_rows(base, a, b, recv, send, n, h, first, out)
 }
 
@@ -304,20 +340,20 @@ unsafe fn edge_rows_avx2<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn edge_rows_avx512<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+unsafe fn edge_rows_avx512<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: NodeRows<N>, b: NodeRows<N>, recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     edge_rows(base, a, b, recv, send, n, h, first, out)
 }
 
 /// Edges `first..` into `out` (whole rows of `h`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: &[N], b: &[N], recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
+fn edge_rows<V: Elem, N: Elem, O: Elem>(base: &Base<V>, a: NodeRows<N>, b: NodeRows<N>, recv: &[i64], send: &[i64], n: usize, h: usize, first: usize, out: &mut [O]) {
     let mut lin = vec![0.0f32; h];
     for (i, o) in out.chunks_exact_mut(h).enumerate() {
         let edge = first + i;
         let (r, s) = (recv[edge] as usize, send[edge] as usize);
         assert!(r < n && s < n, "edge {edge}: node index out of range ({r}, {s} of {n})");
-        let (ar, bs) = (&a[r * h..(r + 1) * h], &b[s * h..(s + 1) * h]);
+        let (ar, bs) = (a.row(r, h), b.row(s, h));
         match base {
             Base::Rows { rows, count, values } => {
                 let src = rows.map_or(edge, |rows| rows[edge] as usize);
@@ -694,6 +730,14 @@ mod tests {
         // The same order of additions in float32: identical numbers.
         assert_eq!(got, ops_first(&values, &a, &b, &recv, &send));
         assert!(got.eq(0.0).any().int64_value(&[]) == 1 && got.gt(0.0).any().int64_value(&[]) == 1, "the ReLU clips some");
+        // Node parts that are column ranges of one wider product (read in place, rows 27 apart),
+        // and a transposed view (not row-major: copied).
+        let wide = Tensor::cat(&[&a, &b, &Tensor::randn([21, 9], opts)], 1);
+        let (a_view, b_view) = (wide.narrow(1, 0, 9), wide.narrow(1, 9, 9));
+        assert_eq!(a_view.stride(), [27, 1]);
+        assert_eq!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a_view, &b_view, &recv, &send, Kind::Float).unwrap(), got);
+        let a_t = a.tr().contiguous().tr();
+        assert_eq!(gather_add_relu(&EdgeBase::Rows { values: &values, rows: None }, &a_t, &b, &recv, &send, Kind::Float).unwrap(), got);
         // Selected rows (the pruned last propagation step).
         let keep = Tensor::from_slice(&[3i64, 0, 7, 7, 20]);
         let (r, s) = (recv.index_select(0, &keep), send.index_select(0, &keep));

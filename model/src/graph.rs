@@ -32,7 +32,7 @@ impl Graph {
 /// Every ordered pair `(i, j)`, `i != j`, of the same scene with `|p_i - p_j| < radius`.
 /// `positions` is `[B, N, 3]`. The edge set is not differentiable (a pair is in or out); the
 /// features are. At inference (float32 on the CPU, no gradient) the pairs are tested in plain
-/// loops ([`radius_graph_direct`]); otherwise in libtorch ops ([`radius_graph_ops`]); a test
+/// loops (`radius_graph_direct`); otherwise in libtorch ops (`radius_graph_ops`); a test
 /// checks they agree.
 pub fn radius_graph(positions: &Tensor, radius: f64) -> Graph {
     if positions.kind() == Kind::Float && crate::fused::applies(positions) {
