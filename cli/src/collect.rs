@@ -15,7 +15,7 @@ use rosbag2::{BagWriter, WriterOptions};
 use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, wait, PackingPush, Push};
+use sim::scripted::{run_waypoints, wait, PackingPush, Push, PUSH_APPROACH_M};
 use sim::world::SupportFriction;
 
 use crate::CliError;
@@ -51,6 +51,8 @@ pub struct CollectArgs {
     /// arm's 5 cm/s) without paying for camera images that often.
     pub ground_truth_rate_hz: Option<f64>,
     pub support_friction: SupportFriction,
+    /// The run-up of each box push before contact (metres; `--approach-m`).
+    pub approach_m: f32,
 }
 
 /// `--support-friction`: distributed or contact.
@@ -63,11 +65,20 @@ pub fn parse_support_friction(name: &str) -> Result<SupportFriction, CliError> {
 }
 
 /// One push aimed at a face of the box: a face chosen at random, a push direction within 25
-/// degrees of its normal, a contact point within 4 cm of the face's centre line, 2 to 6 cm long.
-fn random_push(rng: &mut Rng, box_pose: &nalgebra::Isometry3<f32>) -> Push {
+/// degrees of its normal, a contact point within 4 cm of the face's centre line, 2 to 6 cm long,
+/// starting `approach_m` before the face.
+fn random_push(rng: &mut Rng, box_pose: &nalgebra::Isometry3<f32>, approach_m: f32) -> Push {
     let yaw = box_pose.rotation.euler_angles().2;
     let face = (rng.next_u64() % 4) as f32 * std::f32::consts::FRAC_PI_2;
-    Push { angle_rad: yaw + face + rng.range(-0.44, 0.44), contact_offset_m: rng.range(-0.04, 0.04), length_m: rng.range(0.02, 0.06) }
+    Push { angle_rad: yaw + face + rng.range(-0.44, 0.44), contact_offset_m: rng.range(-0.04, 0.04), length_m: rng.range(0.02, 0.06), approach_m }
+}
+
+/// `--approach-m`: the run-up before contact, 0 to 10 cm.
+pub fn check_approach(approach_m: f32) -> Result<f32, CliError> {
+    match approach_m.is_finite() && (0.0..=0.10).contains(&approach_m) {
+        true => Ok(approach_m),
+        false => Err(CliError::Usage(format!("--approach-m must be in [0, 0.1] m, got {approach_m}"))),
+    }
 }
 
 fn progress(done: usize, total: usize, what: &str) {
@@ -104,7 +115,7 @@ pub fn collect(args: &CollectArgs) -> Result<Vec<PathBuf>, CliError> {
         let seed = args.seed + i as u64;
         let dir = args.output.join(format!("{}_{}_seed{seed}", scenario.task(), scenario.name()));
         progress(i, args.episodes, &dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default());
-        collect_episode(&dir, scenario, seed, args.pushes, args.camera_rate_hz, gt_rate, args.support_friction)?;
+        collect_episode(&dir, scenario, seed, args, gt_rate)?;
         written.push(dir);
     }
     progress(args.episodes, args.episodes, "done");
@@ -120,11 +131,11 @@ fn random_packing_push(rng: &mut Rng, ep: &Episode) -> PackingPush {
     PackingPush { object_centre: [c.x, c.y], object_half_x: half_x, lateral_offset_m: rng.range(-0.02, 0.02), length_m: rng.range(0.01, 0.04) }
 }
 
-/// One episode: settle, `pushes` random pushes, settle.
-pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize, camera_rate_hz: f64, ground_truth_rate_hz: f64, support_friction: SupportFriction) -> Result<(), CliError> {
+/// One episode: settle, `args.pushes` random pushes, settle.
+fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, args: &CollectArgs, ground_truth_rate_hz: f64) -> Result<(), CliError> {
     let mut cfg = EpisodeConfig::new(scenario, seed);
-    cfg.world.support_friction = support_friction;
-    cfg.camera_every = (240.0 / camera_rate_hz).round().max(1.0) as u64;
+    cfg.world.support_friction = args.support_friction;
+    cfg.camera_every = (240.0 / args.camera_rate_hz).round().max(1.0) as u64;
     cfg.ground_truth_every = (240.0 / ground_truth_rate_hz).round().max(1.0) as u64;
     let mut ep = Episode::new(cfg);
     let mut writer = BagWriter::create(dir, WriterOptions::default()).map_err(|e| CliError::Usage(e.to_string()))?;
@@ -132,11 +143,11 @@ pub fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, pushes: usize,
     {
         let mut sink = BagSink { writer: &mut writer, error: None };
         wait(&mut ep, 24, &mut sink);
-        for _ in 0..pushes {
+        for _ in 0..args.pushes {
             let waypoints = match scenario {
                 Scenario::BoxPushing(_) => {
                     let box_pose = ep.world().box_pose();
-                    random_push(&mut rng, &box_pose).waypoints(&box_pose)
+                    random_push(&mut rng, &box_pose, args.approach_m).waypoints(&box_pose)
                 }
                 Scenario::DensePacking => random_packing_push(&mut rng, &ep).waypoints(),
             };
@@ -172,7 +183,7 @@ pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: Support
     let mut sink = crate::sim_tools::Discard;
     wait(&mut ep, 24, &mut sink);
     let before = ep.world().box_pose();
-    let waypoints = random_push(&mut rng, &before).waypoints(&before);
+    let waypoints = random_push(&mut rng, &before, PUSH_APPROACH_M).waypoints(&before);
     run_waypoints(&mut ep, &waypoints, 1200, &mut sink);
     wait(&mut ep, 120, &mut sink);
     let after = ep.world().box_pose();
@@ -236,6 +247,27 @@ mod tests {
         // Friction under the corners resists turning; under the centre it hardly does.
         assert!(centre.yaw_deg.abs() > 2.0 * corners.yaw_deg.abs() && (centre.yaw_deg - corners.yaw_deg).abs() > 5.0, "distributed: {corners:?} vs {centre:?}");
         assert_eq!(push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed), centre, "deterministic");
+    }
+
+    #[test]
+    fn the_run_up_sets_where_a_push_starts_and_bad_values_name_the_flag() {
+        let pose = nalgebra::Isometry3::translation(0.5, 0.0, 0.019);
+        let push = |approach_m| Push { angle_rad: 0.0, contact_offset_m: 0.0, length_m: 0.04, approach_m };
+        // Along +x the rod's axis starts the run-up plus its radius before the face at x = 0.41,
+        // and ends the push length past contact.
+        for approach in [PUSH_APPROACH_M, 0.005] {
+            let w = push(approach).waypoints(&pose);
+            let start = w[1].position.x;
+            assert!((0.41 - sim::scene::ROD_RADIUS_M - approach - start).abs() < 1e-6, "{approach}: start {start}");
+            assert!((w[2].position.x - start - approach - 0.04).abs() < 1e-6);
+        }
+        assert_eq!(check_approach(0.005).unwrap(), 0.005);
+        for bad in [-0.01, 0.2, f32::NAN] {
+            match check_approach(bad) {
+                Err(CliError::Usage(m)) => assert!(m.contains("--approach-m"), "{m}"),
+                _ => panic!("{bad} accepted"),
+            }
+        }
     }
 
     #[test]

@@ -110,6 +110,10 @@ enum Command {
         /// engine's corner contacts, as before; boxes 1, 2 and 4 then move alike).
         #[arg(long, default_value = "distributed")]
         support_friction: String,
+        /// The run-up of each box push at push height before the rod reaches the box (metres):
+        /// how many steps of a push phase pass before the first contact (about 6 per 3 cm).
+        #[arg(long, default_value_t = sim::scripted::PUSH_APPROACH_M)]
+        approach_m: f32,
     },
     /// Train the tactile autoencoder on recorded bubble frames.
     TrainTactile {
@@ -531,13 +535,14 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         // These two stop cleanly on a signal themselves (main does not cancel them).
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, node_runtime::shutdown_signal()).await,
         Command::Bag { command: BagCommand::Info { bag } } => bag::info(&bag),
-        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction } => {
+        Command::Collect { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction, approach_m } => {
             let support_friction = collect::parse_support_friction(&support_friction)?;
+            let approach_m = collect::check_approach(approach_m)?;
             let boxes = boxes
                 .iter()
                 .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
                 .collect::<Result<Vec<_>, _>>()?;
-            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction };
+            let args = collect::CollectArgs { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction, approach_m };
             for dir in collect::collect(&args)? {
                 println!("{}", dir.display());
             }

@@ -25,7 +25,7 @@ pub fn snapshot(task: &str, scenario: &str, seed: u64, out: &Path) -> Result<Vec
     let wps = match scenario {
         Scenario::BoxPushing(_) => {
             let b = ep.world().box_pose();
-            Push { angle_rad: b.rotation.euler_angles().2, contact_offset_m: 0.03, length_m: 0.10 }.waypoints(&b)
+            Push { angle_rad: b.rotation.euler_angles().2, contact_offset_m: 0.03, length_m: 0.10, approach_m: sim::scripted::PUSH_APPROACH_M }.waypoints(&b)
         }
         Scenario::DensePacking => {
             let c = ep.world().object_pose(1).translation;

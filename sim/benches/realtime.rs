@@ -12,7 +12,7 @@ use msgs::{cdr, RosMessage};
 use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, PackingPush, Push};
+use sim::scripted::{run_waypoints, PackingPush, Push, PUSH_APPROACH_M};
 
 #[derive(Default)]
 struct Bytes(u64);
@@ -34,7 +34,7 @@ fn run(scenario: Scenario, seed: u64, sim_seconds: f64) -> (f64, f64, u64) {
         let waypoints = match scenario {
             Scenario::BoxPushing(_) => {
                 let b = ep.world().box_pose();
-                Push { angle_rad: b.rotation.euler_angles().2 + rng.range(-0.8, 0.8), contact_offset_m: rng.range(-0.04, 0.04), length_m: rng.range(0.02, 0.06) }.waypoints(&b)
+                Push { angle_rad: b.rotation.euler_angles().2 + rng.range(-0.8, 0.8), contact_offset_m: rng.range(-0.04, 0.04), length_m: rng.range(0.02, 0.06), approach_m: PUSH_APPROACH_M }.waypoints(&b)
             }
             Scenario::DensePacking => {
                 let c = ep.world().object_pose((rng.next_u64() % 3) as usize).translation;

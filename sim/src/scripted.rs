@@ -16,7 +16,13 @@ pub struct Push {
     pub contact_offset_m: f32,
     /// How far the end effector travels once in contact (metres).
     pub length_m: f32,
+    /// The run-up at push height before the rod reaches the box's face (metres):
+    /// [`PUSH_APPROACH_M`] by default.
+    pub approach_m: f32,
 }
+
+/// The default run-up of a push: the rod starts 3 cm before the box's face.
+pub const PUSH_APPROACH_M: f32 = 0.03;
 
 impl Push {
     /// Waypoints: above the start, down to push height, through the push, and back up.
@@ -27,8 +33,8 @@ impl Push {
         // The box's extent along the push direction (support distance of the OBB).
         let reach = BOX_HALF_EXTENTS[0] * u.dot(&bx).abs() + BOX_HALF_EXTENTS[1] * u.dot(&by).abs();
         let centre = Vector3::new(box_pose.translation.x, box_pose.translation.y, EE_PUSH_HEIGHT_M);
-        let start = centre - u * (reach + ROD_RADIUS_M + 0.03) + perp * self.contact_offset_m;
-        let end = start + u * (0.03 + self.length_m);
+        let start = centre - u * (reach + ROD_RADIUS_M + self.approach_m) + perp * self.contact_offset_m;
+        let end = start + u * (self.approach_m + self.length_m);
         let up = Vector3::new(0.0, 0.0, 0.06);
         let at = |p: Vector3<f32>| EeTarget { position: p, yaw_rad: self.angle_rad };
         vec![at(start + up), at(start), at(end), at(end + up)]

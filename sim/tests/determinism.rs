@@ -6,7 +6,7 @@ use msgs::topics::Topic;
 use msgs::{cdr, RosMessage};
 use sim::episode::{Episode, EpisodeConfig, Sink};
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, Push};
+use sim::scripted::{run_waypoints, Push, PUSH_APPROACH_M};
 
 #[derive(Default)]
 struct Encoded(Vec<(String, i64, Vec<u8>)>);
@@ -21,7 +21,7 @@ fn episode(cfg: BoxConfig, seed: u64) -> Encoded {
     let mut ep = Episode::new(EpisodeConfig::box_pushing(cfg, seed));
     let mut out = Encoded::default();
     let yaw = ep.world().box_pose().rotation.euler_angles().2;
-    let wps = Push { angle_rad: yaw + 0.3, contact_offset_m: -0.02, length_m: 0.04 }.waypoints(&ep.world().box_pose());
+    let wps = Push { angle_rad: yaw + 0.3, contact_offset_m: -0.02, length_m: 0.04, approach_m: PUSH_APPROACH_M }.waypoints(&ep.world().box_pose());
     run_waypoints(&mut ep, &wps, 900, &mut out);
     out
 }

@@ -7,7 +7,7 @@ use msgs::topics::Topic;
 use msgs::RosMessage;
 use sim::episode::{Episode, EpisodeConfig, Sink};
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, wait, Push};
+use sim::scripted::{run_waypoints, wait, Push, PUSH_APPROACH_M};
 
 /// Keeps what the test compares: the first colour frame of camera 0, every force message of
 /// bubble 1 (`[fx, fy, 0, 0, 0, 0, max_flow]`), every flow image's mean magnitude.
@@ -42,7 +42,7 @@ fn run(cfg: BoxConfig) -> (Record, nalgebra::Isometry3<f32>, nalgebra::Isometry3
     // Push along the box's long axis into its short face, 3 cm off the centre line (so that the
     // push also turns the box), for 10 cm.
     let yaw = before.rotation.euler_angles().2;
-    let push = Push { angle_rad: yaw, contact_offset_m: 0.03, length_m: 0.10 };
+    let push = Push { angle_rad: yaw, contact_offset_m: 0.03, length_m: 0.10, approach_m: PUSH_APPROACH_M };
     let wps = push.waypoints(&before);
     run_waypoints(&mut ep, &wps, 2400, &mut rec);
     wait(&mut ep, 120, &mut rec);
