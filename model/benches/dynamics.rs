@@ -23,6 +23,8 @@
 //! measure what the kernels change).
 //! This machine's speed drifts by up to 2x over minutes (a shared virtual machine), so ratios of
 //! timings taken side by side (the estimator steps are interleaved) say more than absolute ones.
+//! Interleaved, each variant's weights are evicted from the caches by the others'; the estimator
+//! steps are also timed 100 in a row per variant, as a loop of one estimator runs them.
 //! The rollout's edge count (mean over its paths and steps) is printed beside the times: with
 //! random weights the objects move far, so it depends on the draws, and times of different
 //! networks compare per edge.
@@ -149,6 +151,26 @@ fn main() {
             robopack_model::fused::set_enabled(!unfused);
             ms
         };
+        // The same, each variant's steps in a row (100 after 10 untimed): its weights stay in the
+        // caches, as in a loop of one estimator; the variants in turn, twice, so drift shows.
+        let time_steps_in_a_row = |variants: &[(&Estimator, bool)]| -> Vec<Vec<f64>> {
+            let mut ms = vec![Vec::new(); variants.len()];
+            for _ in 0..2 {
+                for (k, (e, fused)) in variants.iter().enumerate() {
+                    robopack_model::fused::set_enabled(*fused && !unfused);
+                    for round in 0..60 {
+                        let t = Instant::now();
+                        let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+                        let _ = s.objects.double_value(&[0, 0, 0]);
+                        if round >= 10 {
+                            ms[k].push(t.elapsed().as_secs_f64() * 1e3);
+                        }
+                    }
+                }
+            }
+            robopack_model::fused::set_enabled(!unfused);
+            ms
+        };
 
         if !estimator_only {
         let (b, h) = if quick { (40, 20) } else { (400, 20) };
@@ -255,6 +277,11 @@ fn main() {
         let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]);
         let (step_ms, step16_ms, plain_ms, mixed_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()), median(steps_ms[3].clone()));
         println!("  estimator step, batch 1 (float32): median {step_ms:.2} ms over {} runs; on libtorch ops only, interleaved with it: {plain_ms:.2} ms ({:.1}x)", steps_ms[0].len(), plain_ms / step_ms);
+        let row_ms: Vec<f64> = time_steps_in_a_row(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]).into_iter().map(median).collect();
+        println!(
+            "  estimator step, batch 1, 100 steps in a row per variant: float32 {:.2} ms, bfloat16 network {:.2} ms, float32 on libtorch ops {:.2} ms, float32 with bfloat16 per-edge products {:.2} ms",
+            row_ms[0], row_ms[1], row_ms[2], row_ms[3]
+        );
         let touch_codes: Vec<Tensor> = (0..=20).map(|s| (Tensor::rand([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu)) - 0.5) * (0.02 * s as f64)).collect();
         let (mut a, mut b16, mut m) = (state.shallow_clone(), state.shallow_clone(), state.shallow_clone());
         tch::no_grad(|| {
