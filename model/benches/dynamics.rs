@@ -131,41 +131,26 @@ fn main() {
         let state = est.initial_state(&objects, &physics0);
         let codes = Tensor::zeros([1, layout.tool_nodes(), 5], (Kind::Float, Device::Cpu));
         let tools_now = &tools + 0.004;
-        // Timed steps of estimators from the same state (ms), interleaved (one step of each in
-        // turn, so that this machine's drift over minutes, up to 2x, falls on all alike), after
-        // 10 untimed rounds (the first calls create libtorch's and oneDNN's kernels for these
-        // shapes). `fused: false` runs the step on libtorch ops only.
-        let time_steps = |variants: &[(&Estimator, bool)]| -> Vec<Vec<f64>> {
+        // Timed steps of estimators from the same state (ms), after 10 untimed ones (the first
+        // calls create libtorch's and oneDNN's kernels for these shapes); `fused: false` runs the
+        // step on libtorch ops only. Interleaved (`in_a_row` false): one step of each in turn, 110
+        // rounds, so that this machine's drift over minutes (up to 2x) falls on all alike. In a
+        // row: each variant's 60 steps in turn, twice, so that its weights stay in the caches, as
+        // in a loop of one estimator (and drift shows between the two passes).
+        let time_steps = |variants: &[(&Estimator, bool)], in_a_row: bool| -> Vec<Vec<f64>> {
+            let schedule: Vec<(usize, usize)> = match in_a_row {
+                true => (0..2).flat_map(|_| (0..variants.len()).flat_map(|k| (0..60).map(move |round| (k, round)))).collect(),
+                false => (0..110).flat_map(|round| (0..variants.len()).map(move |k| (k, round))).collect(),
+            };
             let mut ms = vec![Vec::new(); variants.len()];
-            for round in 0..110 {
-                for (k, (e, fused)) in variants.iter().enumerate() {
-                    robopack_model::fused::set_enabled(*fused && !unfused);
-                    let t = Instant::now();
-                    let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
-                    let _ = s.objects.double_value(&[0, 0, 0]);
-                    if round >= 10 {
-                        ms[k].push(t.elapsed().as_secs_f64() * 1e3);
-                    }
-                }
-            }
-            robopack_model::fused::set_enabled(!unfused);
-            ms
-        };
-        // The same, each variant's steps in a row (100 after 10 untimed): its weights stay in the
-        // caches, as in a loop of one estimator; the variants in turn, twice, so drift shows.
-        let time_steps_in_a_row = |variants: &[(&Estimator, bool)]| -> Vec<Vec<f64>> {
-            let mut ms = vec![Vec::new(); variants.len()];
-            for _ in 0..2 {
-                for (k, (e, fused)) in variants.iter().enumerate() {
-                    robopack_model::fused::set_enabled(*fused && !unfused);
-                    for round in 0..60 {
-                        let t = Instant::now();
-                        let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
-                        let _ = s.objects.double_value(&[0, 0, 0]);
-                        if round >= 10 {
-                            ms[k].push(t.elapsed().as_secs_f64() * 1e3);
-                        }
-                    }
+            for (k, round) in schedule {
+                let (e, fused) = variants[k];
+                robopack_model::fused::set_enabled(fused && !unfused);
+                let t = Instant::now();
+                let s = tch::no_grad(|| e.step(&state, &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
+                let _ = s.objects.double_value(&[0, 0, 0]);
+                if round >= 10 {
+                    ms[k].push(t.elapsed().as_secs_f64() * 1e3);
                 }
             }
             robopack_model::fused::set_enabled(!unfused);
@@ -274,10 +259,11 @@ fn main() {
         let mut est_mixed = Estimator::new(&(vs_mixed.root() / "estimator"), &cfg, layout).unwrap();
         vs_mixed.copy(&vs).unwrap();
         est_mixed.set_edge_products(Some(Kind::BFloat16));
-        let steps_ms = time_steps(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]);
+        let variants = [(&est, true), (&est16, true), (&est, false), (&est_mixed, true)];
+        let steps_ms = time_steps(&variants, false);
         let (step_ms, step16_ms, plain_ms, mixed_ms) = (median(steps_ms[0].clone()), median(steps_ms[1].clone()), median(steps_ms[2].clone()), median(steps_ms[3].clone()));
         println!("  estimator step, batch 1 (float32): median {step_ms:.2} ms over {} runs; on libtorch ops only, interleaved with it: {plain_ms:.2} ms ({:.1}x)", steps_ms[0].len(), plain_ms / step_ms);
-        let row_ms: Vec<f64> = time_steps_in_a_row(&[(&est, true), (&est16, true), (&est, false), (&est_mixed, true)]).into_iter().map(median).collect();
+        let row_ms: Vec<f64> = time_steps(&variants, true).into_iter().map(median).collect();
         println!(
             "  estimator step, batch 1, 100 steps in a row per variant: float32 {:.2} ms, bfloat16 network {:.2} ms, float32 on libtorch ops {:.2} ms, float32 with bfloat16 per-edge products {:.2} ms",
             row_ms[0], row_ms[1], row_ms[2], row_ms[3]

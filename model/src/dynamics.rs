@@ -1096,15 +1096,22 @@ mod tests {
         println!("worst relative difference {worst:e}");
     }
 
+    /// A width-24 graph network on 22 input features, [`scene`]'s `b` scenes' graph and random
+    /// node features (draws from libtorch's generator: seed it first).
+    fn small_net(b: i64) -> (nn::VarStore, GraphNet, Graph, Tensor) {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+        let (objects, tools, _) = scene(b);
+        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+        let x = Tensor::randn([b * layout().nodes(), 22], (Kind::Float, Device::Cpu));
+        (vs, net, graph, x)
+    }
+
     #[test]
     fn the_cached_derived_weights_follow_every_weight_change() {
         let _rng = crate::seeded_torch(3);
-        let vs = nn::VarStore::new(Device::Cpu);
+        let (vs, net, graph, x) = small_net(1);
         let l = layout();
-        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
-        let (objects, tools, _) = scene(1);
-        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
-        let x = Tensor::randn([l.nodes(), 22], (Kind::Float, Device::Cpu));
         let folded = || tch::no_grad(|| net.propagate_with(&x, &graph, &l, false));
         let first = folded();
         let cached = net.derived.borrow().clone().expect("inference caches the derived weights");
@@ -1156,12 +1163,8 @@ mod tests {
     #[test]
     fn the_pruned_last_step_gives_the_same_object_states() {
         let _rng = crate::seeded_torch(11);
-        let vs = nn::VarStore::new(Device::Cpu);
+        let (_vs, net, graph, x) = small_net(3);
         let l = layout();
-        let net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
-        let (objects, tools, _) = scene(3);
-        let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
-        let x = Tensor::randn([3 * l.nodes(), 22], (Kind::Float, Device::Cpu));
         let (full, pruned) = (net.propagate_with(&x, &graph, &l, false), net.propagate_with(&x, &graph, &l, true));
         let objects_of = |h: &Tensor| h.view([3, l.nodes(), 24]).narrow(1, 0, l.object_nodes());
         assert!(objects_of(&full).allclose(&objects_of(&pruned), 1e-5, 1e-6, false));
