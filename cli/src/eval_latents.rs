@@ -69,6 +69,9 @@ pub struct ProbeRow {
 
 pub struct LatentReport {
     pub rows: Vec<ProbeRow>,
+    /// The history step at which the objects first move (see [`first_motion_step`]) per
+    /// episode that moves them within the probed steps: before it nothing has been touched.
+    pub first_motion: Vec<usize>,
     /// Share of the largest class.
     pub majority: f64,
     pub folds: usize,
@@ -227,6 +230,25 @@ pub fn motion_stats(ep: &robopack_model::data::EpisodeData, steps: usize) -> Vec
         rows.push(vec![travel, turn, tool, travel / (tool + 1.0), turn / (travel + 1.0)]);
     }
     rows
+}
+
+/// How far an object's centroid must be from where it started for [`first_motion_step`].
+pub const FIRST_MOTION_M: f64 = 0.001;
+
+/// The first step (up to `steps`) at which an object's centroid is more than
+/// [`FIRST_MOTION_M`] in the plane from where it was at step 0: the first contact's step, in a
+/// history of the episode's steps (a push moves the box 1-3 mm a step; settling moves it
+/// hundredths of a millimetre). `None` where nothing moves that far.
+pub fn first_motion_step(ep: &robopack_model::data::EpisodeData, steps: usize) -> Option<usize> {
+    let (o, p) = (ep.layout.objects as usize, ep.layout.points as usize);
+    let centre = |pts: &[[f32; 3]]| pts.iter().fold([0.0f64; 2], |acc, q| [acc[0] + q[0] as f64 / p as f64, acc[1] + q[1] as f64 / p as f64]);
+    let start = ep.steps.first()?;
+    (1..=steps.min(ep.steps.len().saturating_sub(1))).find(|&s| {
+        (0..o).any(|k| {
+            let (a, b) = (centre(&start.objects[k * p..(k + 1) * p]), centre(&ep.steps[s].objects[k * p..(k + 1) * p]));
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt() > FIRST_MOTION_M
+        })
+    })
 }
 
 /// Running statistics of the tactile codes at steps 0..=`steps` (zeros at 0): over steps
@@ -389,7 +411,9 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         scatter_png(&path, &format!("xi at step {s}"), ["PC 1", "PC 2"], &pts, &classes, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
         files.push(path);
     }
-    Ok(LatentReport { rows, majority, folds, classes, episodes: long.len(), files })
+    let mut first_motion: Vec<usize> = long.iter().filter_map(|e| first_motion_step(e, args.steps)).collect();
+    first_motion.sort_unstable();
+    Ok(LatentReport { rows, first_motion, majority, folds, classes, episodes: long.len(), files })
 }
 
 #[cfg(test)]
@@ -467,6 +491,23 @@ mod tests {
         assert!((last[2] - 12.0).abs() < 1e-3, "tool travel {}", last[2]);
         assert!((last[3] - 8.0 / 13.0).abs() < 1e-4 && (last[4] - 4.0 / 9.0).abs() < 1e-4, "ratios {} {}", last[3], last[4]);
     }
+    #[test]
+    fn the_first_motion_is_the_first_step_an_object_has_moved_a_millimetre() {
+        use robopack_model::data::{EpisodeData, StepData};
+        use robopack_model::dynamics::SceneLayout;
+        // Two objects of 2 points; object 1 creeps 0.1 mm a step, object 0 is pushed 2 mm at
+        // step 3 (its centroid: both points move).
+        let layout = SceneLayout { objects: 2, tools: 1, points: 2 };
+        let step = |s: usize| {
+            let push = if s >= 3 { 0.002 } else { 0.0 };
+            let creep = 0.0001 * s as f32;
+            StepData { stamp_ns: s as i64, objects: vec![[0.1 + push, 0.0, 0.02], [0.2 + push, 0.0, 0.02], [0.5, creep, 0.02], [0.6, creep, 0.02]], tools: vec![[0.0; 3]; 2], codes: vec![[0.0; 5]; 2] }
+        };
+        let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=5).map(step).collect() };
+        assert_eq!(first_motion_step(&ep, 5), Some(3));
+        assert_eq!(first_motion_step(&ep, 2), None, "creeping 0.2 mm is not a contact");
+    }
+
     #[test]
     fn touch_stats_pool_both_bubbles_or_keep_them_apart() {
         use robopack_model::data::{EpisodeData, StepData};

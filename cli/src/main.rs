@@ -634,6 +634,15 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                     p.step, p.accuracy, p.accuracy_change, p.accuracy_memory, p.accuracy_touch, p.accuracy_touch_per_tool, p.accuracy_motion, p.shuffled_mean, p.shuffled_p95, p.change_norm, p.norm
                 );
             }
+            match (r.first_motion.first(), r.first_motion.get(r.first_motion.len() / 2), r.first_motion.last()) {
+                (Some(lo), Some(median), Some(hi)) => println!(
+                    "the objects first move ({} mm from their start) at history step {median} (median; {lo}-{hi} over {} of {} episodes): the steps before it touch nothing",
+                    eval_latents::FIRST_MOTION_M * 1e3,
+                    r.first_motion.len(),
+                    r.episodes
+                ),
+                _ => println!("the objects do not move within the probed steps in any episode"),
+            }
             for f in &r.files {
                 println!("wrote {}", f.display());
             }
