@@ -199,10 +199,11 @@ struct GraphNet {
 /// - the linear maps that follow one another with nothing between them, folded (the edge
 ///   encoder's last layer into the effect MLP's edge part, the effect MLP's last layer into the
 ///   node update's effect part);
-/// - the node parts that read the same input, stacked into one matrix product (the edge
-///   encoder's receiver and sender parts and the node update's code part read the node codes;
-///   the effect MLP's receiver and sender parts read the node states);
-/// - with the fused kernels (`split`): the per-edge weights in the per-edge products' kind, their
+/// - with the fused kernels (`split`): the node parts that read the same input, stacked into
+///   one matrix product (the edge encoder's receiver and sender parts and the node update's code
+///   part read the node codes; the effect MLP's receiver and sender parts read the node states;
+///   with gradients the parts stay apart: the backward pass of a column slice fills a whole
+///   zero matrix); the per-edge weights in the per-edge products' kind, their
 ///   biases kept apart for the pass that activates them, and the folded edge bias moved into the
 ///   receivers' part of the effect MLP (every edge's first layer sums both: the same function).
 ///
@@ -215,18 +216,18 @@ struct DerivedWeights {
     key: Vec<(usize, i64)>,
     products: Kind,
     split: bool,
-    /// Node codes -> `[edge encoder receiver part | sender part | node update code part]`.
-    code_w: Tensor,
-    code_b: Tensor,
+    /// Node codes -> `[edge encoder receiver part | sender part | node update code part]`
+    /// (weights, bias), with `split`.
+    code_stack: Option<(Tensor, Tensor)>,
     /// The edge encoder's hidden layers after the first (all but the last).
     edge_hidden: Vec<(Tensor, Option<Tensor>)>,
     /// The edge encoder's last layer folded into the effect MLP's edge part.
     w_edge: Tensor,
-    /// Its bias, per edge (`None` where `split` moved it into `state_b`).
+    /// Its bias, per edge (`None` where `split` moved it into `state_stack`).
     b_edge: Option<Tensor>,
-    /// Node states -> `[effect receiver part | sender part]`.
-    state_w: Tensor,
-    state_b: Option<Tensor>,
+    /// Node states -> `[effect receiver part | sender part]` (weights, bias: the folded edge
+    /// bias on the receiver part), with `split`.
+    state_stack: Option<(Tensor, Tensor)>,
     /// The effect MLP's hidden layers after the first (all but the last).
     effect_hidden: Vec<(Tensor, Option<Tensor>)>,
     /// The effect MLP's last layer folded into the node update's effect part, transposed
@@ -288,14 +289,15 @@ impl GraphNet {
         let h = self.cfg.hidden_dim;
         let zeros = |n: i64| Tensor::zeros([n], (self.kind(), self.edge_encoder.rest[0].ws.device()));
         let (ee, eff, nu) = (&self.edge_encoder, &self.effect, &self.node_update);
-        let code_w = Tensor::cat(&[&ee.first[1].ws, &ee.first[2].ws, &nu.first[0].ws], 0);
-        let code_b = Tensor::cat(&[zeros(2 * h), nu.first[0].bs.as_ref().map_or_else(|| zeros(h), |b| b.shallow_clone())], 0);
+        let code_stack = split.then(|| {
+            let w = Tensor::cat(&[&ee.first[1].ws, &ee.first[2].ws, &nu.first[0].ws], 0);
+            (w, Tensor::cat(&[zeros(2 * h), nu.first[0].bs.as_ref().map_or_else(|| zeros(h), |b| b.shallow_clone())], 0))
+        });
         // With the kernels, the per-edge products' weights in their kind and the biases apart.
         let hidden = |layers: &[nn::Linear]| layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>();
         let (w_edge, b_edge) = ee.fold_last_into(&eff.first[0]);
-        let state_w = Tensor::cat(&[&eff.first[1].ws, &eff.first[2].ws], 0);
-        let (state_b, b_edge) = match split {
-            true => (Some(Tensor::cat(&[b_edge, zeros(h)], 0)), None),
+        let (state_stack, b_edge) = match split {
+            true => (Some((Tensor::cat(&[&eff.first[1].ws, &eff.first[2].ws], 0), Tensor::cat(&[b_edge, zeros(h)], 0))), None),
             false => (None, Some(b_edge)),
         };
         let (w_eff, b_eff) = eff.fold_last_into(&nu.first[1]);
@@ -303,13 +305,11 @@ impl GraphNet {
             key,
             products,
             split,
-            code_w,
-            code_b,
+            code_stack,
             edge_hidden: hidden(&ee.rest[..ee.rest.len() - 1]),
             w_edge: if split { w_edge.to_kind(products) } else { w_edge },
             b_edge,
-            state_w,
-            state_b,
+            state_stack,
             effect_hidden: hidden(&eff.rest[..eff.rest.len() - 1]),
             w_eff_t: w_eff.tr(),
             b_eff,
@@ -362,14 +362,21 @@ impl GraphNet {
         let w = self.derived_weights(ek, split);
         let hd = self.cfg.hidden_dim;
         let code = self.node_encoder.forward(&x.to_kind(kind));
-        let code_parts = code.linear(&w.code_w, Some(&w.code_b));
+        // The node code's three parts: one product and its column slices, or three.
+        let (code_a, code_b, code_part) = match &w.code_stack {
+            Some((ws, bs)) => {
+                let parts = code.linear(ws, Some(bs));
+                (parts.narrow(1, 0, hd), parts.narrow(1, hd, hd), parts.narrow(1, 2 * hd, hd))
+            }
+            None => (self.edge_encoder.part(1, &code), self.edge_encoder.part(2, &code), self.node_update.part(0, &code)),
+        };
         // The edge encoder: first layer (features inline, node parts gathered), activated.
         let first = &self.edge_encoder.first;
         let edge_act = self.first_activated(
             EdgeBase::Linear { x: &graph.features, w: &first[0].ws, bias: first[0].bs.as_ref() },
             || self.edge_encoder.part(0, &graph.features.to_kind(kind)),
-            &code_parts.narrow(1, 0, hd),
-            &code_parts.narrow(1, hd, hd),
+            &code_a,
+            &code_b,
             &graph.receivers,
             &graph.senders,
             ek,
@@ -377,7 +384,6 @@ impl GraphNet {
         let edge_hidden = self.hidden_layers(edge_act, &w.edge_hidden, w.split);
         let edge_part = edge_hidden.linear(&w.w_edge, w.b_edge.as_ref());
         let inv_degree = inverse_degree(graph).to_kind(kind);
-        let code_part = code_parts.narrow(1, 2 * hd, hd);
         // The node update's part that does not change from step to step: the code's, and the
         // folded effect bias for the nodes that receive an effect (all but isolated ones; object
         // nodes only in a pruned last step), per set of receivers.
@@ -388,12 +394,18 @@ impl GraphNet {
         for step in 0..steps {
             let pruned = prune_last && step + 1 == steps;
             let (rows, receivers, senders) = step_edges(graph, layout, pruned);
-            let state_parts = h.linear(&w.state_w, w.state_b.as_ref());
+            let (state_a, state_b) = match &w.state_stack {
+                Some((ws, bs)) => {
+                    let parts = h.linear(ws, Some(bs));
+                    (parts.narrow(1, 0, hd), parts.narrow(1, hd, hd))
+                }
+                None => (self.effect.part(1, &h), self.effect.part(2, &h)),
+            };
             let act = self.first_activated(
                 EdgeBase::Rows { values: &edge_part, rows: rows.as_ref() },
                 || rows.as_ref().map_or_else(|| edge_part.shallow_clone(), |r| edge_part.index_select(0, r)),
-                &state_parts.narrow(1, 0, hd),
-                &state_parts.narrow(1, hd, hd),
+                &state_a,
+                &state_b,
                 &receivers,
                 &senders,
                 ek,
@@ -638,6 +650,16 @@ pub fn euler_to_matrix(angles: &Tensor) -> Tensor {
 /// `objects` `[B, O*P, 3]`, `tools_prev`/`tools_now` `[B, T*P, 3]`, `physics` `[B, O, D]`,
 /// `codes` optional `([B, T*P, C], [B, T*P, C])` at t-1 and t.
 fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+    let inputs = [objects, tools_prev, tools_now, physics].into_iter().chain(codes.map(|c| c.0)).chain(codes.map(|c| c.1));
+    if inputs.clone().all(|t| t.kind() == Kind::Float && fused::applies(t)) {
+        node_features_direct(layout, objects, tools_prev, tools_now, physics, codes)
+    } else {
+        node_features_ops(layout, objects, tools_prev, tools_now, physics, codes)
+    }
+}
+
+/// [`node_features`] in libtorch ops (differentiable).
+fn node_features_ops(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
     let b = objects.size()[0];
     let (o, t, p) = (layout.objects, layout.tools, layout.points);
     let d = physics.size()[2];
@@ -659,6 +681,52 @@ fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, to
     let x = Tensor::cat(&parts, 2);
     let f = x.size()[2];
     x.view([b * layout.nodes(), f])
+}
+
+/// [`node_features`] in one loop over the nodes, for float32 CPU inputs that need no gradient
+/// (about 15 libtorch ops otherwise). A test checks the two agree.
+fn node_features_direct(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+    let floats = |t: &Tensor| Vec::<f32>::try_from(t.contiguous().view([-1])).expect("float32 inputs");
+    let b = objects.size()[0] as usize;
+    let (o, t, p) = (layout.objects as usize, layout.tools as usize, layout.points as usize);
+    let d = physics.size()[2] as usize;
+    let c = codes.map_or(0, |c| c.0.size()[2] as usize);
+    let (objects, prev, now, physics) = (floats(objects), floats(tools_prev), floats(tools_now), floats(physics));
+    let codes = codes.map(|(a, b)| (floats(a), floats(b)));
+    let f = 3 + 2 * c + 3 + d;
+    let mut x = Vec::with_capacity(b * layout.nodes() as usize * f);
+    // Offsets from the mean of the group's points (`groups` groups of p in scene `scene`).
+    let offsets = |points: &[f32], groups: usize, scene: usize, group: usize| -> Vec<[f32; 3]> {
+        let rows: Vec<[f32; 3]> = (0..p).map(|j| std::array::from_fn(|k| points[((scene * groups + group) * p + j) * 3 + k])).collect();
+        let mut mean = [0.0f32; 3];
+        rows.iter().for_each(|r| (0..3).for_each(|k| mean[k] += r[k]));
+        mean.iter_mut().for_each(|m| *m /= p as f32);
+        rows.iter().map(|r| std::array::from_fn(|k| r[k] - mean[k])).collect()
+    };
+    for scene in 0..b {
+        for object in 0..o {
+            let phys = &physics[(scene * o + object) * d..][..d];
+            for offset in offsets(&objects, o, scene, object) {
+                x.extend_from_slice(&[0.0; 3]);
+                x.extend(std::iter::repeat_n(0.0, 2 * c));
+                x.extend_from_slice(&offset);
+                x.extend_from_slice(phys);
+            }
+        }
+        for tool in 0..t {
+            for (j, offset) in offsets(&prev, t, scene, tool).into_iter().enumerate() {
+                let row = (scene * t + tool) * p + j;
+                x.extend((0..3).map(|k| now[row * 3 + k] - prev[row * 3 + k]));
+                if let Some((a, b)) = &codes {
+                    x.extend_from_slice(&a[row * c..][..c]);
+                    x.extend_from_slice(&b[row * c..][..c]);
+                }
+                x.extend_from_slice(&offset);
+                x.extend(std::iter::repeat_n(0.0, d));
+            }
+        }
+    }
+    Tensor::from_slice(&x).view([(b * layout.nodes() as usize) as i64, f as i64])
 }
 
 /// What the estimator carries from step to step, for a batch of `B` scenes.
@@ -749,8 +817,21 @@ impl Estimator {
         let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
         let h = self.net.propagate(&x, &graph, l);
         let objects = self.net.move_objects(&state.objects, &h, l);
-        // Per object: mean input features and mean node states of its points; with
-        // `lstm_tool_input`, also each tool's, the same for every object.
+        let lstm_in = match x.kind() == Kind::Float && h.kind() == Kind::Float && fused::applies(&x) && fused::applies(&h) {
+            true => self.lstm_input_direct(&x, &h, b),
+            false => self.lstm_input_ops(&x, &h, b),
+        };
+        let lstm = self.lstm_step_direct(&lstm_in, &state.lstm).unwrap_or_else(|| self.lstm.step(&lstm_in, &state.lstm));
+        let top = lstm.h().get(self.cfg.lstm_layers - 1);
+        let physics = &state.physics + self.physics_head.forward(&top).view([b, l.objects, self.cfg.physics_dim]);
+        EstimatorState { objects, physics, lstm }
+    }
+
+    /// The LSTM's input per object `[B*O, ..]`: the mean input features and mean node states of
+    /// its points; with `lstm_tool_input`, also each tool's, the same for every object. `x`
+    /// `[B*N, F]`, `h` `[B*N, H]`.
+    fn lstm_input_ops(&self, x: &Tensor, h: &Tensor, b: i64) -> Tensor {
+        let l = &self.layout;
         let (o, t, p) = (l.objects, l.tools, l.points);
         let pool = |x: &Tensor| {
             let f = x.size()[1];
@@ -761,16 +842,46 @@ impl Estimator {
             let per_tool = x.view([b, l.nodes(), f]).narrow(1, o * p, t * p).view([b, t, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float);
             per_tool.view([b, 1, t * f]).expand([b, o, t * f], false).reshape([b * o, t * f])
         };
-        let mut parts = vec![pool(&x), pool(&h)];
+        let mut parts = vec![pool(x), pool(h)];
         if self.cfg.lstm_tool_input {
-            parts.push(pool_tools(&x));
-            parts.push(pool_tools(&h));
+            parts.push(pool_tools(x));
+            parts.push(pool_tools(h));
         }
-        let lstm_in = Tensor::cat(&parts, 1);
-        let lstm = self.lstm_step_direct(&lstm_in, &state.lstm).unwrap_or_else(|| self.lstm.step(&lstm_in, &state.lstm));
-        let top = lstm.h().get(self.cfg.lstm_layers - 1);
-        let physics = &state.physics + self.physics_head.forward(&top).view([b, o, self.cfg.physics_dim]);
-        EstimatorState { objects, physics, lstm }
+        Tensor::cat(&parts, 1)
+    }
+
+    /// [`Estimator::lstm_input_ops`] in one loop over the points, for float32 CPU tensors that
+    /// need no gradient (the ~20 libtorch ops of the pooling cost more than their work at batch
+    /// 1). A test checks the two agree.
+    fn lstm_input_direct(&self, x: &Tensor, h: &Tensor, b: i64) -> Tensor {
+        let l = &self.layout;
+        let (o, t, p, n) = (l.objects as usize, l.tools as usize, l.points as usize, l.nodes() as usize);
+        let (fx, fh) = (x.size()[1] as usize, h.size()[1] as usize);
+        let xs = Vec::<f32>::try_from(x.contiguous().view([-1])).expect("float32 node features");
+        let hs = Vec::<f32>::try_from(h.contiguous().view([-1])).expect("float32 node states");
+        // The mean of `group`'s p points of `values` (`width` per node) in scene `scene`.
+        let mean = |values: &[f32], width: usize, scene: usize, group: usize, out: &mut Vec<f32>| {
+            let first = out.len();
+            out.resize(first + width, 0.0);
+            for point in 0..p {
+                let row = &values[((scene * n) + group * p + point) * width..][..width];
+                out[first..].iter_mut().zip(row).for_each(|(acc, v)| *acc += v);
+            }
+            out[first..].iter_mut().for_each(|acc| *acc /= p as f32);
+        };
+        let mut out = Vec::new();
+        for scene in 0..b as usize {
+            for object in 0..o {
+                mean(&xs, fx, scene, object, &mut out);
+                mean(&hs, fh, scene, object, &mut out);
+                if self.cfg.lstm_tool_input {
+                    (0..t).for_each(|tool| mean(&xs, fx, scene, o + tool, &mut out));
+                    (0..t).for_each(|tool| mean(&hs, fh, scene, o + tool, &mut out));
+                }
+            }
+        }
+        let width = out.len() / (b as usize * o).max(1);
+        Tensor::from_slice(&out).view([b * o as i64, width as i64])
     }
 
     /// One LSTM step written out per layer (PyTorch's gate order i, f, g, o: `c' = f c + i g`,
@@ -1158,6 +1269,38 @@ mod tests {
         let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, Device::Cpu));
         let want = aggregate(&ones, &graph).clamp_min(1.0).reciprocal();
         assert!(inverse_degree(&graph).allclose(&want, 1e-7, 0.0, false));
+    }
+
+    #[test]
+    fn the_direct_node_features_equal_the_libtorch_ones() {
+        let _rng = crate::seeded_torch(9);
+        let l = SceneLayout { objects: 2, tools: 2, points: 20 };
+        let opts = (Kind::Float, Device::Cpu);
+        let (objects, prev) = (Tensor::rand([3, 40, 3], opts), Tensor::rand([3, 40, 3], opts));
+        let now = &prev + Tensor::randn([3, 40, 3], opts) * 0.01;
+        let physics = Tensor::randn([3, 2, 16], opts);
+        let (ca, cb) = (Tensor::randn([3, 40, 5], opts), Tensor::randn([3, 40, 5], opts));
+        for codes in [Some((&ca, &cb)), None] {
+            let direct = node_features_direct(&l, &objects, &prev, &now, &physics, codes);
+            let ops = node_features_ops(&l, &objects, &prev, &now, &physics, codes);
+            assert_eq!(direct.size(), ops.size());
+            // One float32 rounding of the offsets (the means sum in another order).
+            assert!(direct.allclose(&ops, 1e-6, 1e-6, false), "{}", (&direct - &ops).abs().max());
+        }
+    }
+
+    #[test]
+    fn the_direct_lstm_input_equals_the_libtorch_one() {
+        let _rng = crate::seeded_torch(8);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let l = SceneLayout { objects: 2, tools: 2, points: 20 };
+        for tool_input in [true, false] {
+            let est = Estimator::new(&(vs.root() / format!("e{tool_input}")), &DynamicsConfig { hidden_dim: 16, lstm_tool_input: tool_input, ..Default::default() }, l).unwrap();
+            let (x, h) = (Tensor::randn([3 * l.nodes(), 29], (Kind::Float, Device::Cpu)), Tensor::randn([3 * l.nodes(), 16], (Kind::Float, Device::Cpu)));
+            let (direct, ops) = (est.lstm_input_direct(&x, &h, 3), est.lstm_input_ops(&x, &h, 3));
+            assert_eq!(direct.size(), [6, if tool_input { 3 * 45 } else { 45 }]);
+            assert!(direct.allclose(&ops, 1e-5, 1e-6, false), "{tool_input}: {}", (&direct - &ops).abs().max());
+        }
     }
 
     #[test]
