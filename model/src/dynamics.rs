@@ -342,7 +342,8 @@ impl GraphNet {
     ///   effect part are linear too, so the mean is taken over the last layer's *input* and the
     ///   folded map applied once per node instead of once per edge (a node without incoming
     ///   edges gets 0, as before: the folded bias is masked by "has an edge");
-    /// - the node parts that read the same input are one matrix product ([`DerivedWeights`]).
+    /// - at inference, the node parts that read the same input are one matrix product
+    ///   ([`DerivedWeights`]).
     ///
     /// [`GraphNet::propagate_plain`] is the literal form; a test checks they agree.
     fn propagate_with(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
@@ -547,7 +548,7 @@ impl GraphNet {
 fn inverse_degree(graph: &Graph) -> Tensor {
     if fused::enabled() && graph.receivers.device() == Device::Cpu && !graph.features.requires_grad() {
         let mut count = vec![0u32; graph.num_nodes as usize];
-        for r in Vec::<i64>::try_from(&graph.receivers).unwrap_or_default() {
+        for r in Vec::<i64>::try_from(&graph.receivers).expect("int64 receivers") {
             count[r as usize] += 1;
         }
         let inv: Vec<f32> = count.iter().map(|&c| 1.0 / c.max(1) as f32).collect();
@@ -569,7 +570,7 @@ fn step_edges(graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Op
 
 /// The edges that end at an object node, in one loop on the CPU (six libtorch ops otherwise).
 fn edges_to_objects_direct(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
-    let (receivers, senders) = (Vec::<i64>::try_from(&graph.receivers).unwrap_or_default(), Vec::<i64>::try_from(&graph.senders).unwrap_or_default());
+    let (receivers, senders) = (Vec::<i64>::try_from(&graph.receivers).expect("int64 receivers"), Vec::<i64>::try_from(&graph.senders).expect("int64 senders"));
     let (mut keep, mut r, mut s) = (Vec::new(), Vec::new(), Vec::new());
     for (e, (&rv, &sv)) in receivers.iter().zip(&senders).enumerate() {
         if rv.rem_euclid(layout.nodes()) < layout.object_nodes() {
