@@ -98,6 +98,38 @@ fn tactile_frames(msgs: &[rosbag2::RawMessage], encoder: TactileEncoder, bag: &P
     Ok(frames)
 }
 
+/// Each bubble's force reading (`/bubble_N/force`: `[fx, fy, 0, 0, 0, 0, max_flow]`) nearest each
+/// of `stamps` (ns), as `[fx, fy, max_flow]` per step and bubble; `None` where the bag has no
+/// force messages for a bubble (they are not an input of the models: this is for model-free
+/// probes).
+pub fn bubble_forces(bag: &Path, stamps: &[i64]) -> Result<Option<Vec<Vec<[f32; 3]>>>, CliError> {
+    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
+    let mut per_bubble = Vec::new();
+    for b in topics::BUBBLES {
+        let topic = topics::bubble_force(b).name.to_string();
+        let mut readings: Vec<(i64, [f32; 3])> = Vec::new();
+        for m in msgs.iter().filter(|m| m.topic == topic) {
+            let f: msgs::std_msgs::Float32MultiArray = cdr::decode(&m.data).map_err(|e| err(format!("{topic}: {e}")))?;
+            match f.data.as_slice() {
+                [fx, fy, _, _, _, _, flow, ..] => readings.push((m.log_time_ns as i64, [*fx, *fy, *flow])),
+                d => return Err(err(format!("{topic}: {} numbers, 7 expected ([fx, fy, 0, 0, 0, 0, max_flow])", d.len()))),
+            }
+        }
+        if readings.is_empty() {
+            return Ok(None);
+        }
+        readings.sort_by_key(|r| r.0);
+        per_bubble.push(readings);
+    }
+    let nearest = |readings: &[(i64, [f32; 3])], t: i64| {
+        let i = readings.partition_point(|r| r.0 < t);
+        let candidates = [i.checked_sub(1), (i < readings.len()).then_some(i)];
+        candidates.into_iter().flatten().min_by_key(|&k| (readings[k].0 - t).abs()).map_or([0.0; 3], |k| readings[k].1)
+    };
+    Ok(Some(stamps.iter().map(|&t| per_bubble.iter().map(|r| nearest(r, t)).collect()).collect()))
+}
+
 /// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
 fn scenario_of(msgs: &[rosbag2::RawMessage], bag: &Path) -> String {
     msgs.iter()

@@ -24,7 +24,7 @@ use robopack_model::dynamics::{sample_physics0, TouchStep};
 use robopack_model::training;
 use tch::{Device, Tensor};
 
-use crate::dynamics_data::{load_episodes, ParticleSource};
+use crate::dynamics_data::{bubble_forces, find_bags, load_episodes, ParticleSource};
 use crate::plot::{line_plot_png, scatter_png, Axes, Series};
 use crate::CliError;
 
@@ -55,6 +55,10 @@ pub struct ProbeRow {
     /// The same statistics per bubble instead of pooled over both (model-free: does the
     /// difference between the sides, the turning moment, tell the boxes apart?).
     pub accuracy_touch_per_tool: f64,
+    /// The same on running statistics of the bubbles' raw force readings (model-free, before
+    /// the tactile autoencoder: is the information in the sensor at all?); NaN where the bags
+    /// have no `/bubble_N/force`. See [`force_stats_of`].
+    pub accuracy_force: f64,
     /// The same on running statistics of the objects' observed motion (model-free, and not an
     /// input of the estimator during a push: do the boxes respond differently to these pushes
     /// at all?). See [`motion_stats`].
@@ -232,6 +236,26 @@ pub fn motion_stats(ep: &robopack_model::data::EpisodeData, steps: usize) -> Vec
     rows
 }
 
+/// Running statistics of the bubbles' force readings (`forces`: per step and bubble
+/// `[fx, fy, max_flow]`, see [`bubble_forces`]) at steps 0..=`steps` (zeros at 0): over steps
+/// 1..=t, per bubble the mean of each reading, the mean of its magnitude and its peak magnitude,
+/// 9 numbers per bubble.
+pub fn force_stats_of(forces: &[Vec<[f32; 3]>], steps: usize) -> Vec<Vec<f64>> {
+    let bubbles = forces.first().map_or(0, |f| f.len());
+    let (mut sum, mut magnitude, mut peak) = (vec![0.0f64; 3 * bubbles], vec![0.0f64; 3 * bubbles], vec![0.0f64; 3 * bubbles]);
+    let mut rows = vec![vec![0.0; 9 * bubbles]];
+    for t in 1..=steps.min(forces.len().saturating_sub(1)) {
+        for (k, v) in forces[t].iter().flatten().enumerate() {
+            let v = *v as f64;
+            sum[k] += v;
+            magnitude[k] += v.abs();
+            peak[k] = peak[k].max(v.abs());
+        }
+        rows.push(sum.iter().map(|v| v / t as f64).chain(magnitude.iter().map(|v| v / t as f64)).chain(peak.iter().copied()).collect());
+    }
+    rows
+}
+
 /// How far an object's centroid must be from where it started for [`first_motion_step`].
 pub const FIRST_MOTION_M: f64 = 0.001;
 
@@ -290,6 +314,9 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         // The estimator runs along the steps it was trained on: the push phases.
         episodes = episodes.iter().map(|e| e.push_phase(band)).collect();
     }
+    // The bags in the order `load_episodes` read them, for the force readings.
+    let bag_paths = find_bags(&args.bags);
+    let long_bags: Vec<&PathBuf> = episodes.iter().zip(&bag_paths).filter(|(e, _)| e.steps.len() > args.steps).map(|(_, b)| b).collect();
     let long: Vec<_> = episodes.iter().filter(|e| e.steps.len() > args.steps).collect();
     if long.len() < 4 {
         return Err(CliError::Usage(format!("{} episodes are longer than --steps {}; need at least 4", long.len(), args.steps)));
@@ -307,6 +334,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     // The same per bubble (30-D): which side presses, and how, which the pooled statistics mix.
     let mut touch_per_tool: Vec<Vec<Vec<f64>>> = Vec::new();
     let mut motions: Vec<Vec<Vec<f64>>> = Vec::new();
+    // The raw force readings' statistics; `None` once a bag has no force messages.
+    let mut forces: Option<Vec<Vec<Vec<f64>>>> = Some(Vec::new());
     for (i, ep) in long.iter().enumerate() {
         eprint!("\r[eval-latents] estimating along episode {}/{}   ", i + 1, long.len());
         let l = meta.layout;
@@ -337,6 +366,13 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         touch_stats.push(touch_stats_of(ep, args.steps, 1));
         touch_per_tool.push(touch_stats_of(ep, args.steps, l.tools as usize));
         motions.push(motion_stats(ep, args.steps));
+        if forces.is_some() {
+            let stamps: Vec<i64> = ep.steps.iter().map(|s| s.stamp_ns).collect();
+            match bubble_forces(long_bags[i], &stamps)? {
+                Some(f) => forces.iter_mut().for_each(|all| all.push(force_stats_of(&f, args.steps))),
+                None => forces = None,
+            }
+        }
         latents.push(xs);
         memories.push(hs);
     }
@@ -370,6 +406,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             accuracy_memory: probe(&at_t(&memories)),
             accuracy_touch: probe(&at_t(&touch_stats)),
             accuracy_touch_per_tool: probe(&at_t(&touch_per_tool)),
+            accuracy_force: forces.as_ref().map_or(f64::NAN, |f| probe(&at_t(f))),
             accuracy_motion: probe(&at_t(&motions)),
             accuracy_change: probe(&change),
             shuffled_mean,
@@ -395,8 +432,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
-    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm,accuracy_touch_per_tool\n".to_string())
-        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.4}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm, r.accuracy_touch_per_tool)))
+    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm,accuracy_touch_per_tool,accuracy_force\n".to_string())
+        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.4},{:.4}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm, r.accuracy_touch_per_tool, r.accuracy_force)))
         .collect();
     std::fs::write(&csv, text).map_err(|e| CliError::Usage(format!("{}: {e}", csv.display())))?;
     files.push(csv);
@@ -506,6 +543,19 @@ mod tests {
         let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=5).map(step).collect() };
         assert_eq!(first_motion_step(&ep, 5), Some(3));
         assert_eq!(first_motion_step(&ep, 2), None, "creeping 0.2 mm is not a contact");
+    }
+
+    #[test]
+    fn force_stats_are_running_means_magnitudes_and_peaks_per_bubble() {
+        // Two bubbles; bubble 0 pushes fx = +2 then -4, bubble 1 reads flow 1 then 3.
+        let forces = vec![vec![[0.0; 3]; 2], vec![[2.0, 0.0, 0.0], [0.0, 0.0, 1.0]], vec![[-4.0, 0.0, 0.0], [0.0, 0.0, 3.0]]];
+        let rows = force_stats_of(&forces, 2);
+        assert_eq!((rows.len(), rows[2].len()), (3, 18));
+        assert!(rows[0].iter().all(|v| *v == 0.0));
+        // Means (6), mean magnitudes (6), peaks (6), bubble-major within each.
+        assert_eq!((rows[2][0], rows[2][6], rows[2][12]), (-1.0, 3.0, 4.0));
+        assert_eq!((rows[2][5], rows[2][11], rows[2][17]), (2.0, 2.0, 3.0));
+        assert_eq!(rows[1][0], 2.0);
     }
 
     #[test]

@@ -627,11 +627,11 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 "linear probe of the physics latents over {} episodes, classes {:?}, {}-fold cross-validation (largest class {:.2}):",
                 r.episodes, r.classes, r.folds, r.majority
             );
-            println!("  step  accuracy(xi)  accuracy(xi-xi0)  accuracy(LSTM h)  accuracy(touch stats)  accuracy(per bubble)  accuracy(motion stats)  shuffled mean/p95  |xi-xi0|  |xi|");
+            println!("  step  accuracy(xi)  accuracy(xi-xi0)  accuracy(LSTM h)  accuracy(touch stats)  accuracy(per bubble)  accuracy(bubble force)  accuracy(motion stats)  shuffled mean/p95  |xi-xi0|  |xi|");
             for p in &r.rows {
                 println!(
-                    "  {:>4}  {:>12.2}  {:>16.2}  {:>15.2}  {:>19.2}  {:>20.2}  {:>22.2}  {:>10.2} / {:.2}  {:>8.4}  {:.4}",
-                    p.step, p.accuracy, p.accuracy_change, p.accuracy_memory, p.accuracy_touch, p.accuracy_touch_per_tool, p.accuracy_motion, p.shuffled_mean, p.shuffled_p95, p.change_norm, p.norm
+                    "  {:>4}  {:>12.2}  {:>16.2}  {:>15.2}  {:>19.2}  {:>20.2}  {:>22.2}  {:>22.2}  {:>10.2} / {:.2}  {:>8.4}  {:.4}",
+                    p.step, p.accuracy, p.accuracy_change, p.accuracy_memory, p.accuracy_touch, p.accuracy_touch_per_tool, p.accuracy_force, p.accuracy_motion, p.shuffled_mean, p.shuffled_p95, p.change_norm, p.norm
                 );
             }
             match (r.first_motion.first(), r.first_motion.get(r.first_motion.len() / 2), r.first_motion.last()) {

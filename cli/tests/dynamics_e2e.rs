@@ -88,13 +88,14 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [0.0, 5.0, 10.0], "{csv}");
     // Columns: step, accuracy on xi / xi - xi0 / LSTM memory / touch stats / motion stats,
-    // shuffled mean, shuffled p95, |xi - xi0|, |xi|, accuracy on per-bubble touch stats.
+    // shuffled mean, shuffled p95, |xi - xi0|, |xi|, accuracy on per-bubble touch stats, on the
+    // bubbles' raw force readings (collect records them).
     let share_of_8 = |a: f64| (a * 8.0 - (a * 8.0).round()).abs() < 1e-3;
     for r in &rows {
-        assert_eq!(r.len(), 11, "{csv}");
-        assert!(r[1..8].iter().all(|a| (0.0..=1.0).contains(a)) && (0.0..=1.0).contains(&r[10]), "{csv}");
+        assert_eq!(r.len(), 12, "{csv}");
+        assert!(r[1..8].iter().all(|a| (0.0..=1.0).contains(a)) && (0.0..=1.0).contains(&r[10]) && (0.0..=1.0).contains(&r[11]), "{csv}");
         // The reference probes report the shuffled mean at step 0 (constant features there).
-        assert!(share_of_8(r[1]) && share_of_8(r[7]) && (r[0] == 0.0 || (share_of_8(r[5]) && share_of_8(r[10]))), "{csv}");
+        assert!(share_of_8(r[1]) && share_of_8(r[7]) && (r[0] == 0.0 || (share_of_8(r[5]) && share_of_8(r[10]) && share_of_8(r[11]))), "{csv}");
     }
     // The physics vector starts at xi_0 (no change) and the estimator moves it.
     assert_eq!(rows[0][8], 0.0, "{csv}");
