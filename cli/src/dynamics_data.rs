@@ -98,36 +98,44 @@ fn tactile_frames(msgs: &[rosbag2::RawMessage], encoder: TactileEncoder, bag: &P
     Ok(frames)
 }
 
-/// Each bubble's force reading (`/bubble_N/force`: `[fx, fy, 0, 0, 0, 0, max_flow]`) nearest each
-/// of `stamps` (ns), as `[fx, fy, max_flow]` per step and bubble; `None` where the bag has no
-/// force messages for a bubble (they are not an input of the models: this is for model-free
-/// probes).
-pub fn bubble_forces(bag: &Path, stamps: &[i64]) -> Result<Option<Vec<Vec<[f32; 3]>>>, CliError> {
-    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
-    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
-    let mut per_bubble = Vec::new();
-    for b in topics::BUBBLES {
-        let topic = topics::bubble_force(b).name.to_string();
-        let mut readings: Vec<(i64, [f32; 3])> = Vec::new();
-        for m in msgs.iter().filter(|m| m.topic == topic) {
-            let f: msgs::std_msgs::Float32MultiArray = cdr::decode(&m.data).map_err(|e| err(format!("{topic}: {e}")))?;
-            match f.data.as_slice() {
-                [fx, fy, _, _, _, _, flow, ..] => readings.push((m.log_time_ns as i64, [*fx, *fy, *flow])),
-                d => return Err(err(format!("{topic}: {} numbers, 7 expected ([fx, fy, 0, 0, 0, 0, max_flow])", d.len()))),
+/// A bag's bubble force readings (`/bubble_N/force`: `[fx, fy, 0, 0, 0, 0, max_flow]`), as
+/// time-sorted `(stamp ns, [fx, fy, max_flow])` per bubble. They are not an input of the models:
+/// this is for model-free probes.
+pub struct ForceReadings(Vec<Vec<(i64, [f32; 3])>>);
+
+impl ForceReadings {
+    /// From a bag's messages; `None` where a bubble has no force messages.
+    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<Option<ForceReadings>, CliError> {
+        let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+        let mut per_bubble = Vec::new();
+        for b in topics::BUBBLES {
+            let topic = topics::bubble_force(b).name.to_string();
+            let mut readings: Vec<(i64, [f32; 3])> = Vec::new();
+            for m in msgs.iter().filter(|m| m.topic == topic) {
+                let f: msgs::std_msgs::Float32MultiArray = cdr::decode(&m.data).map_err(|e| err(format!("{topic}: {e}")))?;
+                match f.data.as_slice() {
+                    [fx, fy, _, _, _, _, flow, ..] => readings.push((m.log_time_ns as i64, [*fx, *fy, *flow])),
+                    d => return Err(err(format!("{topic}: {} numbers, 7 expected ([fx, fy, 0, 0, 0, 0, max_flow])", d.len()))),
+                }
             }
+            if readings.is_empty() {
+                return Ok(None);
+            }
+            readings.sort_by_key(|r| r.0);
+            per_bubble.push(readings);
         }
-        if readings.is_empty() {
-            return Ok(None);
-        }
-        readings.sort_by_key(|r| r.0);
-        per_bubble.push(readings);
+        Ok(Some(ForceReadings(per_bubble)))
     }
-    let nearest = |readings: &[(i64, [f32; 3])], t: i64| {
-        let i = readings.partition_point(|r| r.0 < t);
-        let candidates = [i.checked_sub(1), (i < readings.len()).then_some(i)];
-        candidates.into_iter().flatten().min_by_key(|&k| (readings[k].0 - t).abs()).map_or([0.0; 3], |k| readings[k].1)
-    };
-    Ok(Some(stamps.iter().map(|&t| per_bubble.iter().map(|r| nearest(r, t)).collect()).collect()))
+
+    /// Each bubble's reading nearest each of `stamps` (ns), per step and bubble.
+    pub fn at(&self, stamps: &[i64]) -> Vec<Vec<[f32; 3]>> {
+        let nearest = |readings: &[(i64, [f32; 3])], t: i64| {
+            let i = readings.partition_point(|r| r.0 < t);
+            let candidates = [i.checked_sub(1), (i < readings.len()).then_some(i)];
+            candidates.into_iter().flatten().min_by_key(|&k| (readings[k].0 - t).abs()).map_or([0.0; 3], |k| readings[k].1)
+        };
+        stamps.iter().map(|&t| self.0.iter().map(|r| nearest(r, t)).collect()).collect()
+    }
 }
 
 /// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
@@ -139,12 +147,27 @@ fn scenario_of(msgs: &[rosbag2::RawMessage], bag: &Path) -> String {
         .unwrap_or_else(|| bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default())
 }
 
+/// A bag's messages.
+fn read_bag(bag: &Path) -> Result<Vec<rosbag2::RawMessage>, CliError> {
+    Bag::open(bag).and_then(|b| b.messages()).map_err(|e| CliError::Usage(format!("{}: {e}", bag.display())))
+}
+
 /// One bag as an episode.
 pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<EpisodeData, CliError> {
+    episode_of(&read_bag(bag)?, bag, tactile_checkpoint, source)
+}
+
+/// One bag as an episode and its force readings, from one read of the bag.
+pub fn load_episode_and_forces(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<(EpisodeData, Option<ForceReadings>), CliError> {
+    let msgs = read_bag(bag)?;
+    Ok((episode_of(&msgs, bag, tactile_checkpoint, source)?, ForceReadings::of(&msgs, bag)?))
+}
+
+/// The episode in a bag's messages.
+fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<EpisodeData, CliError> {
     let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
-    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
     let encoder = TactileEncoder::load(tactile_checkpoint, tch::Device::Cpu).map_err(|e| err(format!("tactile checkpoint: {e}")))?;
-    let tactile = tactile_frames(&msgs, encoder, bag)?;
+    let tactile = tactile_frames(msgs, encoder, bag)?;
     let mut steps = Vec::new();
     let mut layout: Option<SceneLayout> = None;
     for m in msgs.iter().filter(|m| m.topic == source.topic()) {
@@ -175,13 +198,23 @@ pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSourc
         return Err(err(format!("no {} message paired with a two-bubble tactile frame", source.topic())));
     };
     let name = bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let ep = EpisodeData { name, scenario: scenario_of(&msgs, bag), layout, steps };
+    let ep = EpisodeData { name, scenario: scenario_of(msgs, bag), layout, steps };
     ep.validate().map_err(|e| err(e.to_string()))?;
     Ok(ep)
 }
 
-/// Every bag under `paths`, with a progress line.
+/// Every bag under `paths` as an episode, with a progress line.
 pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, what: &str) -> Result<Vec<EpisodeData>, CliError> {
+    load_each(paths, what, |b| load_episode(b, tactile_checkpoint, source))
+}
+
+/// [`load_episodes`] with each bag's force readings.
+pub fn load_episodes_and_forces(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, what: &str) -> Result<Vec<(EpisodeData, Option<ForceReadings>)>, CliError> {
+    load_each(paths, what, |b| load_episode_and_forces(b, tactile_checkpoint, source))
+}
+
+/// `load` on every bag under `paths`, with a progress line.
+fn load_each<T>(paths: &[PathBuf], what: &str, load: impl Fn(&Path) -> Result<T, CliError>) -> Result<Vec<T>, CliError> {
     let bags = find_bags(paths);
     if bags.is_empty() {
         return Err(CliError::Usage(format!("no bags (directories with metadata.yaml) under {paths:?}")));
@@ -189,7 +222,7 @@ pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: Parti
     let mut out = Vec::new();
     for (i, b) in bags.iter().enumerate() {
         eprint!("\r[{what}] reading bags {}/{}   ", i + 1, bags.len());
-        out.push(load_episode(b, tactile_checkpoint, source)?);
+        out.push(load(b)?);
     }
     eprintln!();
     Ok(out)

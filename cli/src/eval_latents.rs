@@ -24,7 +24,7 @@ use robopack_model::dynamics::{sample_physics0, TouchStep};
 use robopack_model::training;
 use tch::{Device, Tensor};
 
-use crate::dynamics_data::{bubble_forces, find_bags, load_episodes, ParticleSource};
+use crate::dynamics_data::{load_episodes_and_forces, ParticleSource};
 use crate::plot::{line_plot_png, scatter_png, Axes, Series};
 use crate::CliError;
 
@@ -237,15 +237,15 @@ pub fn motion_stats(ep: &robopack_model::data::EpisodeData, steps: usize) -> Vec
 }
 
 /// Running statistics of the bubbles' force readings (`forces`: per step and bubble
-/// `[fx, fy, max_flow]`, see [`bubble_forces`]) at steps 0..=`steps` (zeros at 0): over steps
+/// `[fx, fy, max_flow]`, see [`crate::dynamics_data::ForceReadings`]) at steps 0..=`steps` (zeros at 0): over steps
 /// 1..=t, per bubble the mean of each reading, the mean of its magnitude and its peak magnitude,
 /// 9 numbers per bubble.
 pub fn force_stats_of(forces: &[Vec<[f32; 3]>], steps: usize) -> Vec<Vec<f64>> {
     let bubbles = forces.first().map_or(0, |f| f.len());
     let (mut sum, mut magnitude, mut peak) = (vec![0.0f64; 3 * bubbles], vec![0.0f64; 3 * bubbles], vec![0.0f64; 3 * bubbles]);
     let mut rows = vec![vec![0.0; 9 * bubbles]];
-    for t in 1..=steps.min(forces.len().saturating_sub(1)) {
-        for (k, v) in forces[t].iter().flatten().enumerate() {
+    for (t, step) in forces.iter().enumerate().skip(1).take(steps) {
+        for (k, v) in step.iter().flatten().enumerate() {
             let v = *v as f64;
             sum[k] += v;
             magnitude[k] += v.abs();
@@ -309,15 +309,12 @@ const SHUFFLES: usize = 200;
 pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     tch::set_num_threads(args.threads);
     let (model, meta) = training::load(&args.checkpoint, Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
-    let mut episodes = load_episodes(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, "eval-latents")?;
+    let mut episodes = load_episodes_and_forces(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, "eval-latents")?;
     if let Some(band) = meta.train.push_band_m {
         // The estimator runs along the steps it was trained on: the push phases.
-        episodes = episodes.iter().map(|e| e.push_phase(band)).collect();
+        episodes.iter_mut().for_each(|(e, _)| *e = e.push_phase(band));
     }
-    // The bags in the order `load_episodes` read them, for the force readings.
-    let bag_paths = find_bags(&args.bags);
-    let long_bags: Vec<&PathBuf> = episodes.iter().zip(&bag_paths).filter(|(e, _)| e.steps.len() > args.steps).map(|(_, b)| b).collect();
-    let long: Vec<_> = episodes.iter().filter(|e| e.steps.len() > args.steps).collect();
+    let (long, long_forces): (Vec<_>, Vec<_>) = episodes.iter().filter(|(e, _)| e.steps.len() > args.steps).map(|(e, f)| (e, f.as_ref())).unzip();
     if long.len() < 4 {
         return Err(CliError::Usage(format!("{} episodes are longer than --steps {}; need at least 4", long.len(), args.steps)));
     }
@@ -368,8 +365,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         motions.push(motion_stats(ep, args.steps));
         if forces.is_some() {
             let stamps: Vec<i64> = ep.steps.iter().map(|s| s.stamp_ns).collect();
-            match bubble_forces(long_bags[i], &stamps)? {
-                Some(f) => forces.iter_mut().for_each(|all| all.push(force_stats_of(&f, args.steps))),
+            match long_forces[i] {
+                Some(f) => forces.iter_mut().for_each(|all| all.push(force_stats_of(&f.at(&stamps), args.steps))),
                 None => forces = None,
             }
         }

@@ -275,14 +275,15 @@ impl GraphNet {
 
     /// The [`DerivedWeights`] for per-edge products of kind `products`: cached at inference on the
     /// CPU (see there), recomputed otherwise. Needs 2+ MLP layers.
-    fn derived_weights(&self, products: Kind, split: bool) -> Rc<DerivedWeights> {
-        let cacheable = fused::applies(&self.edge_encoder.rest[0].ws);
-        let key: Vec<(usize, i64)> = match cacheable {
+    fn derived_weights(&self, products: Kind) -> Rc<DerivedWeights> {
+        // The kernels' form (`split`) is the inference form, the one cached.
+        let split = fused::applies(&self.edge_encoder.rest[0].ws);
+        let key: Vec<(usize, i64)> = match split {
             true => self.derived_sources().iter().map(|t| (t.data_ptr() as usize, t.internal_version())).collect(),
             false => Vec::new(),
         };
-        if cacheable {
-            if let Some(d) = self.derived.borrow().as_ref().filter(|d| d.key == key && d.products == products && d.split == split) {
+        if split {
+            if let Some(d) = self.derived.borrow().as_ref().filter(|d| d.key == key && d.products == products) {
                 return d.clone();
             }
         }
@@ -314,7 +315,7 @@ impl GraphNet {
             w_eff_t: w_eff.tr(),
             b_eff,
         });
-        if cacheable {
+        if split {
             *self.derived.borrow_mut() = Some(d.clone());
         }
         d
@@ -355,12 +356,11 @@ impl GraphNet {
         // kernel that activates them adds (libtorch's bias pass over the edges costs as much as a
         // kernel); the per-edge tensors' kind is the weights', or bfloat16 products in a float32
         // network (node-level work stays in the weights' kind).
-        let split = fused::applies(&self.edge_encoder.rest[0].ws);
         let ek = match self.edge_products {
-            Some(k) if split && self.cfg.activation == Activation::Relu => k,
+            Some(k) if fused::applies(&self.edge_encoder.rest[0].ws) && self.cfg.activation == Activation::Relu => k,
             _ => kind,
         };
-        let w = self.derived_weights(ek, split);
+        let w = self.derived_weights(ek);
         let hd = self.cfg.hidden_dim;
         let code = self.node_encoder.forward(&x.to_kind(kind));
         // The node code's three parts: one product and its column slices, or three.
@@ -592,7 +592,7 @@ fn edges_to_objects_ops(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>,
 /// Rotation matrices `[.., 3, 3]` and translations `[.., 3]` from raw head outputs `[.., 6]`:
 /// Euler angles `tanh(raw[0..3]) x bound` (R = Rz(c) Ry(b) Rx(a)) and `tanh(raw[3..6]) x bound`.
 pub fn bounded_transform(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
-    if raw.kind() == Kind::Float && fused::applies(raw) {
+    if fused::applies_f32(raw) {
         bounded_transform_direct(raw, rotation_bound_deg, translation_bound_m)
     } else {
         bounded_transform_ops(raw, rotation_bound_deg, translation_bound_m)
@@ -631,7 +631,7 @@ fn bounded_transform_direct(raw: &Tensor, rotation_bound_deg: f64, translation_b
         t.extend(row[3..].iter().map(|x| x.tanh() * tb));
     }
     let shape = |tail: &[i64]| lead.iter().chain(tail).copied().collect::<Vec<i64>>();
-    (Tensor::from_slice(&r).view(shape(&[3, 3]).as_slice()).to_device(raw.device()), Tensor::from_slice(&t).view(shape(&[3]).as_slice()).to_device(raw.device()))
+    (Tensor::from_slice(&r).view(shape(&[3, 3]).as_slice()), Tensor::from_slice(&t).view(shape(&[3]).as_slice()))
 }
 
 /// `R = Rz(angles[2]) Ry(angles[1]) Rx(angles[0])`, `[.., 3] -> [.., 3, 3]`.
@@ -651,8 +651,8 @@ pub fn euler_to_matrix(angles: &Tensor) -> Tensor {
 /// `objects` `[B, O*P, 3]`, `tools_prev`/`tools_now` `[B, T*P, 3]`, `physics` `[B, O, D]`,
 /// `codes` optional `([B, T*P, C], [B, T*P, C])` at t-1 and t.
 fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
-    let inputs = [objects, tools_prev, tools_now, physics].into_iter().chain(codes.map(|c| c.0)).chain(codes.map(|c| c.1));
-    if inputs.clone().all(|t| t.kind() == Kind::Float && fused::applies(t)) {
+    let mut inputs = [objects, tools_prev, tools_now, physics].into_iter().chain(codes.map(|c| c.0)).chain(codes.map(|c| c.1));
+    if inputs.all(fused::applies_f32) {
         node_features_direct(layout, objects, tools_prev, tools_now, physics, codes)
     } else {
         node_features_ops(layout, objects, tools_prev, tools_now, physics, codes)
@@ -818,7 +818,7 @@ impl Estimator {
         let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
         let h = self.net.propagate(&x, &graph, l);
         let objects = self.net.move_objects(&state.objects, &h, l);
-        let lstm_in = match x.kind() == Kind::Float && h.kind() == Kind::Float && fused::applies(&x) && fused::applies(&h) {
+        let lstm_in = match fused::applies_f32(&x) && fused::applies_f32(&h) {
             true => self.lstm_input_direct(&x, &h, b),
             false => self.lstm_input_ops(&x, &h, b),
         };
@@ -893,10 +893,7 @@ impl Estimator {
     /// A test checks the two agree.
     fn lstm_step_direct(&self, input: &Tensor, state: &nn::LSTMState) -> Option<nn::LSTMState> {
         let w0 = &self.lstm_weights.first()?[0];
-        if !fused::applies(w0) {
-            return None;
-        }
-        if w0.kind() != Kind::Float || input.kind() != Kind::Float {
+        if !fused::applies_f32(w0) || input.kind() != Kind::Float {
             return None;
         }
         let (h0, c0) = (state.h(), state.c());
@@ -1227,7 +1224,7 @@ mod tests {
         let folded = || tch::no_grad(|| net.propagate_with(&x, &graph, &l, false));
         let first = folded();
         let cached = net.derived.borrow().clone().expect("inference caches the derived weights");
-        assert!(Rc::ptr_eq(&cached, &tch::no_grad(|| net.derived_weights(Kind::Float, true))), "unchanged weights reuse the cache");
+        assert!(Rc::ptr_eq(&cached, &tch::no_grad(|| net.derived_weights(Kind::Float))), "unchanged weights reuse the cache");
         // An in-place change of any source weight (an optimiser step, a load) is seen: one of
         // each folded pair, a stacked part and a hidden layer's bias, in turn.
         let mut previous = first;

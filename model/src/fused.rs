@@ -145,6 +145,12 @@ pub fn applies(t: &Tensor) -> bool {
     enabled() && matches!(t.kind(), Kind::Float | Kind::BFloat16) && cpu_without_grad(t)
 }
 
+/// [`applies`] for float32 tensors only: where the inference path's plain-loop forms of the
+/// small per-step work (which read float32 numbers) take the place of libtorch ops.
+pub fn applies_f32(t: &Tensor) -> bool {
+    t.kind() == Kind::Float && applies(t)
+}
+
 /// On the CPU, and no result computed from it would need a gradient.
 fn cpu_without_grad(t: &Tensor) -> bool {
     t.device() == Device::Cpu && (!t.requires_grad() || !grad_mode())

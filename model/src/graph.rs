@@ -35,7 +35,7 @@ impl Graph {
 /// loops (`radius_graph_direct`); otherwise in libtorch ops (`radius_graph_ops`); a test
 /// checks they agree.
 pub fn radius_graph(positions: &Tensor, radius: f64) -> Graph {
-    if positions.kind() == Kind::Float && crate::fused::applies(positions) {
+    if crate::fused::applies_f32(positions) {
         radius_graph_direct(positions, radius)
     } else {
         radius_graph_ops(positions, radius)
@@ -95,13 +95,7 @@ fn radius_graph_direct(positions: &Tensor, radius: f64) -> Graph {
         }
     }
     let e = receivers.len() as i64;
-    let device = positions.device();
-    Graph {
-        receivers: Tensor::from_slice(&receivers).to_device(device),
-        senders: Tensor::from_slice(&senders).to_device(device),
-        features: Tensor::from_slice(&features).view([e, 4]).to_device(device),
-        num_nodes: (b * n) as i64,
-    }
+    Graph { receivers: Tensor::from_slice(&receivers), senders: Tensor::from_slice(&senders), features: Tensor::from_slice(&features).view([e, 4]), num_nodes: (b * n) as i64 }
 }
 
 /// Sums `values` `[E, D]` into their receivers: `[num_nodes, D]`.
