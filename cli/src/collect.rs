@@ -162,16 +162,21 @@ fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, args: &CollectArgs
     Ok(())
 }
 
-/// How one box moved under a push: translation (mm) and yaw change (degrees).
+/// How one box moved under a push: translation (mm) and yaw change (degrees), and what the grip
+/// felt while the end effector pushed (the grip spring's force in the table plane, which the
+/// bubbles report as shear: its mean and peak, N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushResponse {
     pub translation_mm: [f64; 2],
     pub yaw_deg: f64,
+    pub mean_force_n: f64,
+    pub peak_force_n: f64,
 }
 
 /// The box's planar pose change over the first scripted push of episode `seed` (the same push
 /// for every box: the initial pose and the push depend on the seed only), settled for 0.5 s
-/// after it. Sensors are simulated as in `collect` but nothing is written.
+/// after it, and the grip force over the push itself (the waypoint from the push's start to its
+/// end, every physics step). Sensors are simulated as in `collect` but nothing is written.
 pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: SupportFriction) -> PushResponse {
     let scenario = Scenario::BoxPushing(box_config);
     let mut cfg = EpisodeConfig::new(scenario, seed);
@@ -184,12 +189,31 @@ pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: Support
     wait(&mut ep, 24, &mut sink);
     let before = ep.world().box_pose();
     let waypoints = random_push(&mut rng, &before, PUSH_APPROACH_M).waypoints(&before);
-    run_waypoints(&mut ep, &waypoints, 1200, &mut sink);
+    // Waypoints: above the start, the start, the push's end, above the end.
+    run_waypoints(&mut ep, &waypoints[..2], 1200, &mut sink);
+    let (mut sum, mut peak, mut n) = (0.0f64, 0.0f64, 0usize);
+    let mut feel = |ep: &Episode| {
+        let f = ep.world().grip_force_ee();
+        let planar = f.x.hypot(f.y) as f64;
+        sum += planar;
+        peak = peak.max(planar);
+        n += 1;
+    };
+    ep.command(waypoints[2]);
+    let target = ep.world().target();
+    for _ in 0..1200 {
+        ep.step(&mut sink);
+        feel(&ep);
+        if (ep.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
+            break;
+        }
+    }
+    run_waypoints(&mut ep, &waypoints[3..], 1200, &mut sink);
     wait(&mut ep, 120, &mut sink);
     let after = ep.world().box_pose();
     let d = after.translation.vector - before.translation.vector;
     let yaw = (before.rotation.inverse() * after.rotation).euler_angles().2 as f64;
-    PushResponse { translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3], yaw_deg: yaw.to_degrees() }
+    PushResponse { translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3], yaw_deg: yaw.to_degrees(), mean_force_n: sum / n.max(1) as f64, peak_force_n: peak }
 }
 
 /// `robopack sim push-response`: each box under the same first push of `seeds` episodes; one
@@ -214,18 +238,20 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support
     };
     let norm = |t: [f64; 2]| (t[0] * t[0] + t[1] * t[1]).sqrt();
     let mut out = format!(
-        "first push of {seeds} episode(s) from seed {seed}, the same push for every box; support friction {support_friction:?}\n{:<8} {:>14} {:>12} {:>22} {:>18}\n",
-        "box", "|move| (mm)", "|yaw| (deg)", format!("|move - {}| (mm)", boxes[0].name()), format!("|yaw - {}| (deg)", boxes[0].name())
+        "first push of {seeds} episode(s) from seed {seed}, the same push for every box; support friction {support_friction:?}\n{:<8} {:>14} {:>12} {:>22} {:>18} {:>14} {:>14}\n",
+        "box", "|move| (mm)", "|yaw| (deg)", format!("|move - {}| (mm)", boxes[0].name()), format!("|yaw - {}| (deg)", boxes[0].name()), "mean |F| (N)", "peak |F| (N)"
     );
     for (b, runs) in boxes.iter().zip(&by_box) {
         let reference = &by_box[0];
         out += &format!(
-            "{:<8} {:>14.2} {:>12.2} {:>22.2} {:>18.2}\n",
+            "{:<8} {:>14.2} {:>12.2} {:>22.2} {:>18.2} {:>14.3} {:>14.3}\n",
             b.name(),
             mean(&mut runs.iter().map(|r| norm(r.translation_mm))),
             mean(&mut runs.iter().map(|r| r.yaw_deg.abs())),
             mean(&mut runs.iter().zip(reference).map(|(r, q)| norm([r.translation_mm[0] - q.translation_mm[0], r.translation_mm[1] - q.translation_mm[1]]))),
             mean(&mut runs.iter().zip(reference).map(|(r, q)| (r.yaw_deg - q.yaw_deg).abs())),
+            mean(&mut runs.iter().map(|r| r.mean_force_n)),
+            mean(&mut runs.iter().map(|r| r.peak_force_n)),
         );
     }
     Ok(out)
@@ -247,6 +273,10 @@ mod tests {
         // Friction under the corners resists turning; under the centre it hardly does.
         assert!(centre.yaw_deg.abs() > 2.0 * corners.yaw_deg.abs() && (centre.yaw_deg - corners.yaw_deg).abs() > 5.0, "distributed: {corners:?} vs {centre:?}");
         assert_eq!(push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed), centre, "deterministic");
+        // The grip feels the 320 g box's friction against the 120 g one's: 0.375 x 9.81 x
+        // 0.32 = 1.18 N against 0.44 N (more while the box turns).
+        let light = push_response(BoxConfig::Box3, 7002, SupportFriction::Distributed);
+        assert!(corners.peak_force_n > 1.0 && light.peak_force_n < 0.8 && corners.mean_force_n > 1.5 * light.mean_force_n, "{corners:?} vs {light:?}");
     }
 
     #[test]

@@ -21,8 +21,10 @@ pub struct Push {
     pub approach_m: f32,
 }
 
-/// The default run-up of a push: the rod starts 3 cm before the box's face.
-pub const PUSH_APPROACH_M: f32 = 0.03;
+/// The default run-up of a push: the rod starts 1 cm before the box's face, so that a push
+/// phase's first contact comes a few steps in (3 cm before 2026-12-15; the first contact then
+/// came at history step 19, and 20 history steps held a step or two of contact).
+pub const PUSH_APPROACH_M: f32 = 0.01;
 
 impl Push {
     /// Waypoints: above the start, down to push height, through the push, and back up.

@@ -533,12 +533,13 @@ impl World {
         self.steps += 1;
     }
 
-    /// Stick-slip: when the rod's deflection from the grip's rest exceeds the slip limits, the
-    /// rest pose moves so that the deflection stays at the limit (the rod has slid in the grip).
+    /// Stick-slip: when the grip's deflection ([`World::grip_deflection`]) exceeds the slip
+    /// limits, the rest pose moves so that the deflection stays at the limit (the rod has slid
+    /// in the grip).
     fn slip(&mut self) {
         let rel = self.rod_in_ee();
         let g = self.config.grip;
-        let dev = self.grip_rest.inverse() * rel;
+        let dev = rel * self.grip_rest.inverse();
         let mut t = dev.translation.vector;
         let mut changed = false;
         if t.norm() > g.slip_m {
@@ -552,7 +553,7 @@ impl World {
         }
         if changed {
             let kept = Isometry3::from_parts(Translation3::from(t), r);
-            self.grip_rest = rel * kept.inverse();
+            self.grip_rest = kept.inverse() * rel;
             let rest_inv = self.grip_rest.inverse();
             if let Some(j) = self.joints.get_mut(self.grip) {
                 j.data.set_local_frame2(rest_inv);
@@ -593,10 +594,20 @@ impl World {
         self.grip_rest
     }
 
-    /// The force the grip spring exerts on the rod, in the end-effector frame (N).
+    /// The grip spring's deflection, in the end-effector frame: the pose of the rod's grip point
+    /// (where the spring holds it) relative to where the spring pulls it, i.e. the joint's
+    /// `frame1^-1 * frame2` that its motors drive to the identity. Its translation is how far
+    /// the grip point has been pushed off the end effector; its rotation how far the rod has
+    /// turned in the grip. A rod turning about its grip point stretches the linear spring by
+    /// nothing (its centre moves, its grip point does not).
+    pub fn grip_deflection(&self) -> Isometry3<f32> {
+        self.rod_in_ee() * self.grip_rest.inverse()
+    }
+
+    /// The force the grip spring exerts on the rod, in the end-effector frame (N): the linear
+    /// stiffness times the grip point's deflection (damping left out).
     pub fn grip_force_ee(&self) -> Vector3<f32> {
-        let dev = self.grip_rest.inverse() * self.rod_in_ee();
-        -(self.grip_rest.rotation * dev.translation.vector) * self.config.grip.linear_stiffness_n_m
+        -self.grip_deflection().translation.vector * self.config.grip.linear_stiffness_n_m
     }
 
 
@@ -622,6 +633,37 @@ pub fn yaw_from_franka(q: &UnitQuaternion<f32>, max_tilt_rad: f32) -> Option<f32
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Puts the rod at `deflection` (end-effector frame) from the grip's rest pose.
+    fn deflect(w: &mut World, deflection: Isometry3<f32>) {
+        let pose = w.ee_pose * deflection * w.grip_rest;
+        w.bodies[w.held].set_position(pose, true);
+    }
+
+    #[test]
+    fn the_grip_force_is_the_grip_points_deflection_and_slip_keeps_it_at_the_limit() {
+        let ee = EeTarget { position: Vector3::new(0.3, 0.1, 0.2), yaw_rad: 0.4 };
+        let mut w = World::box_pushing(WorldConfig::default(), BoxConfig::Box3, [0.5, 0.0, 0.0], ee);
+        // Turning the rod 0.2 rad about its grip point moves its centre by 0.03 m x 0.2 = 6 mm,
+        // but stretches the linear spring by nothing.
+        let turn = Isometry3::rotation(Vector3::x() * 0.2);
+        deflect(&mut w, turn);
+        assert!(w.grip_force_ee().norm() < 1e-3, "{:?}", w.grip_force_ee());
+        assert!(((w.rod_in_ee().translation.vector - w.grip_rest.translation.vector).norm() - 0.006).abs() < 2e-4);
+        // Pushing the grip point 3 mm along the end effector's y: the spring pulls back with
+        // 500 N/m x 3 mm = 1.5 N, turned or not.
+        deflect(&mut w, Isometry3::translation(0.0, 0.003, 0.0) * turn);
+        let f = w.grip_force_ee();
+        assert!((f - Vector3::new(0.0, -1.5, 0.0)).norm() < 1e-3, "{f:?}");
+        // 12 mm is past the 8 mm slip limit: the rod slides in the grip, the deflection stays at
+        // the limit (4 N) in the same direction, and the turn (within its limit) is kept.
+        deflect(&mut w, Isometry3::translation(0.0, 0.012, 0.0) * turn);
+        w.slip();
+        let d = w.grip_deflection();
+        assert!((d.translation.vector - Vector3::new(0.0, 0.008, 0.0)).norm() < 1e-5, "{d:?}");
+        assert!((d.rotation.angle() - 0.2).abs() < 1e-5);
+        assert!((w.grip_force_ee().norm() - 4.0).abs() < 1e-3);
+    }
 
     #[test]
     fn franka_orientation_round_trips_and_rejects_tilt() {
