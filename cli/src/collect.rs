@@ -15,7 +15,7 @@ use rosbag2::{BagWriter, WriterOptions};
 use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
-use sim::scripted::{run_waypoints, wait, PackingPush, Push, PUSH_APPROACH_M};
+use sim::scripted::{drive_to, run_waypoints, wait, PackingPush, Push, PUSH_APPROACH_M};
 use sim::world::SupportFriction;
 
 use crate::CliError;
@@ -192,22 +192,13 @@ pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: Support
     // Waypoints: above the start, the start, the push's end, above the end.
     run_waypoints(&mut ep, &waypoints[..2], 1200, &mut sink);
     let (mut sum, mut peak, mut n) = (0.0f64, 0.0f64, 0usize);
-    let mut feel = |ep: &Episode| {
+    drive_to(&mut ep, waypoints[2], 1200, &mut sink, |ep| {
         let f = ep.world().grip_force_ee();
         let planar = f.x.hypot(f.y) as f64;
         sum += planar;
         peak = peak.max(planar);
         n += 1;
-    };
-    ep.command(waypoints[2]);
-    let target = ep.world().target();
-    for _ in 0..1200 {
-        ep.step(&mut sink);
-        feel(&ep);
-        if (ep.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
-            break;
-        }
-    }
+    });
     run_waypoints(&mut ep, &waypoints[3..], 1200, &mut sink);
     wait(&mut ep, 120, &mut sink);
     let after = ep.world().box_pose();

@@ -46,16 +46,21 @@ impl Push {
 /// Drives the end effector through `waypoints`, each until it is within 1 mm (or `max_steps`
 /// physics steps have passed). Returns the number of steps taken.
 pub fn run_waypoints<S: Sink>(episode: &mut Episode, waypoints: &[EeTarget], max_steps: u64, sink: &mut S) -> u64 {
+    waypoints.iter().map(|w| drive_to(episode, *w, max_steps, sink, |_| {})).sum()
+}
+
+/// Drives the end effector to one waypoint, until it is within 1 mm (or `max_steps` physics
+/// steps have passed), calling `each_step` after every physics step. Returns the steps taken.
+pub fn drive_to<S: Sink>(episode: &mut Episode, waypoint: EeTarget, max_steps: u64, sink: &mut S, mut each_step: impl FnMut(&Episode)) -> u64 {
+    episode.command(waypoint);
+    let target = episode.world().target();
     let mut steps = 0;
-    for w in waypoints {
-        episode.command(*w);
-        let target = episode.world().target();
-        for _ in 0..max_steps {
-            episode.step(sink);
-            steps += 1;
-            if (episode.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
-                break;
-            }
+    for _ in 0..max_steps {
+        episode.step(sink);
+        steps += 1;
+        each_step(episode);
+        if (episode.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
+            break;
         }
     }
     steps

@@ -539,7 +539,7 @@ impl World {
     fn slip(&mut self) {
         let rel = self.rod_in_ee();
         let g = self.config.grip;
-        let dev = rel * self.grip_rest.inverse();
+        let dev = self.grip_deflection();
         let mut t = dev.translation.vector;
         let mut changed = false;
         if t.norm() > g.slip_m {
