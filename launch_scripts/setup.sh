@@ -30,7 +30,13 @@ stamp="$venv/.robopack-requirements"
 want="$(sha256sum "$req" | cut -d' ' -f1)"
 if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   say "installing Python packages (torch==2.15.0 is large; this takes a few minutes once)"
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
+  # torch and its CUDA libraries take about 5.5 GB installed; pip's cache would hold a second
+  # copy of the wheels, hence --no-cache-dir.
+  free_kb="$(df -Pk "$root" | awk 'NR == 2 { print $4 }')"
+  if [ -n "$free_kb" ] && [ "$free_kb" -lt $((8 * 1024 * 1024)) ]; then
+    say "warning: $((free_kb / 1024)) MiB free under $root; the Python packages need about 5.5 GB and a clean build about 5 GB more"
+  fi
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-cache-dir -r "$req"
   echo "$want" > "$stamp"
 fi
 
