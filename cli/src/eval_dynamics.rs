@@ -122,7 +122,13 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
             };
             return Err(CliError::Usage(format!("no episode under --bags has {len} {steps}")));
         }
-        let label = if meta.train.no_tactile { format!("{name} (no tactile)") } else { format!("{name} (RoboPack)") };
+        let mut label = if meta.train.no_tactile { format!("{name} (no tactile)") } else { format!("{name} (RoboPack)") };
+        // A model trained with --oracle-physics is given its scenario's one-hot code as the
+        // physics (none for a scenario it was not trained on); with --physics-reset, xi_0 instead.
+        let oracle = !meta.train.oracle_scenarios.is_empty();
+        if oracle {
+            label.push_str(" trained with --oracle-physics");
+        }
         // The model as it is, and (with --physics-reset) predicting from xi_0.
         let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };
         let mut per_scenario: Vec<BTreeMap<String, Vec<WindowError>>> = vec![BTreeMap::new(); variants.len()];
@@ -150,7 +156,12 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
                 WindowError { mse_mm2: errs.iter().map(|e| e.mse_mm2).sum::<f64>() / k, emd_mm: errs.iter().map(|e| e.emd_mm).sum::<f64>() / k, cd_mm: errs.iter().map(|e| e.cd_mm).sum::<f64>() / k }
             };
             for (v, &reset) in variants.iter().enumerate() {
-                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, &physics0, reset.then_some(&physics0)));
+                let given = match oracle && !reset {
+                    true => training::oracle_physics(episodes, std::slice::from_ref(w), &meta.train.oracle_scenarios, meta.layout.objects, meta.dynamics.physics_dim, tch::Device::Cpu),
+                    false => reset.then(|| physics0.shallow_clone()),
+                };
+                let start = if oracle { given.as_ref().unwrap_or(&physics0) } else { &physics0 };
+                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, start, given.as_ref()));
                 let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
                 let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
                 per_scenario[v].entry(ep.scenario.clone()).or_default().push(mean);
@@ -163,7 +174,11 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         }
         eprintln!();
         for ((per_scenario, ordered), &reset) in per_scenario.into_iter().zip(ordered).zip(variants) {
-            let label = if reset { format!("{label}, predicting from xi_0") } else { label.clone() };
+            let label = match (reset, !meta.train.oracle_scenarios.is_empty()) {
+                (true, _) => format!("{label}, predicting from xi_0"),
+                (false, true) => format!("{label}, given the scenario"),
+                (false, false) => label.clone(),
+            };
             let everything: Vec<WindowError> = per_scenario.values().flatten().copied().collect();
             for (scenario, errs) in per_scenario {
                 rows.push((scenario, label.clone(), errs));

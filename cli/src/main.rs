@@ -156,6 +156,12 @@ enum Command {
         /// The "RoboPack (no tactile)" ablation: tactile codes zeroed.
         #[arg(long)]
         no_tactile: bool,
+        /// A diagnostic, not the paper's method: the physics vector is the one-hot code of each
+        /// episode's scenario (box_1, box_2, ... in sorted order) instead of the estimator's, to
+        /// measure what a physics vector that knows the box is worth. A checkpoint trained so can
+        /// be resumed without it, to train the estimator's own physics from there.
+        #[arg(long)]
+        oracle_physics: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -568,6 +574,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             output,
             ground_truth,
             no_tactile,
+            oracle_physics,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -599,6 +606,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 resume,
                 device,
                 train,
+                oracle_physics,
                 hidden_dim,
                 lstm_tool_input: !lstm_objects_only,
                 threads,

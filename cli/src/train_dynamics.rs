@@ -28,6 +28,9 @@ pub struct TrainArgs {
     pub resume: bool,
     pub device: String,
     pub train: TrainConfig,
+    /// `--oracle-physics`: fills [`TrainConfig::oracle_scenarios`] with the training episodes'
+    /// scenarios, sorted.
+    pub oracle_physics: bool,
     pub hidden_dim: i64,
     /// See [`DynamicsConfig::lstm_tool_input`].
     pub lstm_tool_input: bool,
@@ -93,12 +96,30 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     if train_w.is_empty() || val_w.is_empty() {
         return Err(CliError::Usage(format!("episodes too short for {}-step sequences ({} training, {} validation windows){}", args.train.sequence_len, train_w.len(), val_w.len(), if kept.is_empty() { String::new() } else { format!(" after keeping the {kept}; --all-steps keeps every step") })));
     }
+    let mut train_cfg = args.train.clone();
+    if args.oracle_physics {
+        let mut scenarios: Vec<String> = episodes.iter().map(|e| e.scenario.clone()).collect();
+        scenarios.sort();
+        scenarios.dedup();
+        if scenarios.len() as i64 > dyn_cfg.physics_dim {
+            return Err(CliError::Usage(format!("--oracle-physics: {} scenarios do not fit a {}-D physics vector", scenarios.len(), dyn_cfg.physics_dim)));
+        }
+        eprintln!("[train] --oracle-physics: the physics vector is the one-hot code of the scenario ({}), not the estimator's (a diagnostic)", scenarios.join(", "));
+        train_cfg.oracle_scenarios = scenarios;
+    }
     let stem = &args.output;
     let (model, mut meta) = if args.resume {
-        let (model, meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
+        let (model, mut meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
         if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m {
             return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only), --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
+        if args.oracle_physics && meta.train.oracle_scenarios != train_cfg.oracle_scenarios {
+            return Err(CliError::Usage(format!("--resume --oracle-physics: the checkpoint's oracle scenarios [{}] differ from these bags' [{}]", meta.train.oracle_scenarios.join(", "), train_cfg.oracle_scenarios.join(", "))));
+        }
+        if !args.oracle_physics && !meta.train.oracle_scenarios.is_empty() {
+            eprintln!("[train] the checkpoint was trained with --oracle-physics; from here on the predictor is given the estimator's physics");
+        }
+        meta.train.oracle_scenarios = train_cfg.oracle_scenarios.clone();
         (model, meta)
     } else {
         tch::manual_seed(args.train.seed as i64);
@@ -108,7 +129,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
             task: args.task.clone(),
             dynamics: dyn_cfg.clone(),
             layout,
-            train: args.train.clone(),
+            train: train_cfg.clone(),
             tactile_checkpoint: tactile.display().to_string(),
             epochs: 0,
             learning_rate: args.train.learning_rate,
@@ -155,12 +176,12 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         };
         let epoch_start = Instant::now();
         let width = 30;
-        let train_loss = training::train_epoch(&model, &mut opt, &episodes, &windows, &args.train, &mut rng, &mut |i, n, mean| {
+        let train_loss = training::train_epoch(&model, &mut opt, &episodes, &windows, &train_cfg, &mut rng, &mut |i, n, mean| {
             let filled = i * width / n.max(1);
             let eta = epoch_start.elapsed().as_secs_f64() / i as f64 * (n - i) as f64;
             eprint!("\r[train] epoch {}/{} [{}{}] {i}/{n} loss {mean:.3} mm^2, {eta:.0} s left   ", epoch + 1, args.epochs, "#".repeat(filled), ".".repeat(width - filled));
         });
-        let val_loss = training::validation_loss(&model, &episodes, &val_w, &args.train);
+        let val_loss = training::validation_loss(&model, &episodes, &val_w, &train_cfg);
         eprintln!("\r[train] epoch {}/{}: training {train_loss:.3} mm^2, validation {val_loss:.3} mm^2, lr {:.2e}, {:.0} s{}", epoch + 1, args.epochs, meta.learning_rate, epoch_start.elapsed().as_secs_f64(), " ".repeat(20));
         meta.history.push((train_loss, val_loss));
         meta.epochs = epoch + 1;
@@ -183,7 +204,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         let state = training::optimizer_path(&last_stem(stem));
         opt.save(&state).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
         let (tr, va): (Vec<f64>, Vec<f64>) = meta.history.iter().copied().unzip();
-        let title = format!("{}{}", args.task, if args.train.no_tactile { " (no tactile)" } else { "" });
+        let title = format!("{}{}{}", args.task, if args.train.no_tactile { " (no tactile)" } else { "" }, if args.oracle_physics { " (oracle physics)" } else { "" });
         let axes = Axes { title: &title, x_label: "epoch", y_label: "MSE (mm^2)", x_range: (1.0, tr.len().max(1) as f64) };
         log_plot_png(&curve, &axes, &[Series { values: &tr, colour: [30, 90, 200], label: "training" }, Series { values: &va, colour: [220, 80, 30], label: "validation" }], 640, 400)
             .map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;

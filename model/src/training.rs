@@ -37,11 +37,17 @@ pub struct TrainConfig {
     /// of their lowest point in the episode (see [`EpisodeData::push_phase`]). `None` (what
     /// checkpoints written before this option read as): every recorded step.
     pub push_band_m: Option<f32>,
+    /// A diagnostic, not the paper's method (`robopack train --oracle-physics`). When not empty,
+    /// the physics vector the estimator starts from and the predictor is given is the one-hot
+    /// code of the episode's scenario in this list ([`oracle_physics`]) instead of the estimated
+    /// one: how much a physics vector that knows the box is worth to the prediction. Empty (and
+    /// what checkpoints written before this option read as): the estimated physics.
+    pub oracle_scenarios: Vec<String>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None }
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new() }
     }
 }
 
@@ -178,9 +184,35 @@ pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tacti
 
 /// [`sequence_loss`] with a history length per sequence (what training draws).
 pub fn sequence_loss_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor) -> Tensor {
-    let (pred, _) = predict_sequence_per_k(model, batch, ks, no_tactile, physics0, None);
+    sequence_loss_given(model, batch, ks, no_tactile, physics0, None)
+}
+
+/// [`sequence_loss_per_k`]; with `oracle` (see [`oracle_physics`]) the estimator starts from it
+/// and the predictor is given it in place of the estimated physics.
+fn sequence_loss_given(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>) -> Tensor {
+    let (pred, _) = predict_sequence_per_k(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle);
     let l = batch.objects.size()[1];
     pred.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean)
+}
+
+/// The privileged physics vectors of [`TrainConfig::oracle_scenarios`] for a batch of windows:
+/// `[B, O, D]`, for every object 1 at the index of its episode's scenario in `scenarios` and 0
+/// elsewhere (all 0 for a scenario not in the list, e.g. a box held out of training, or one
+/// whose index is not below `D`). `None` when `scenarios` is empty.
+pub fn oracle_physics(episodes: &[EpisodeData], windows: &[Window], scenarios: &[String], objects: i64, dim: i64, device: Device) -> Option<Tensor> {
+    if scenarios.is_empty() {
+        return None;
+    }
+    let (o, d) = (objects as usize, dim as usize);
+    let mut v = vec![0f32; windows.len() * o * d];
+    for (i, w) in windows.iter().enumerate() {
+        if let Some(k) = scenarios.iter().position(|s| *s == episodes[w.episode].scenario).filter(|&k| k < d) {
+            for j in 0..o {
+                v[(i * o + j) * d + k] = 1.0;
+            }
+        }
+    }
+    Some(Tensor::from_slice(&v).view([windows.len() as i64, objects, dim]).to_device(device))
 }
 
 /// SplitMix64's finaliser, for seeds that callers number consecutively (one per window or
@@ -262,7 +294,8 @@ pub fn validation_loss(model: &Dynamics, episodes: &[EpisodeData], windows: &[Wi
         for (i, w) in windows.iter().enumerate() {
             let batch = SequenceBatch::new(episodes, std::slice::from_ref(w), cfg.sequence_len, device);
             let physics0 = sample_physics0(1, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, 1_000_003 + i as u64, device);
-            total += sequence_loss(model, &batch, i % cfg.sequence_len, cfg.no_tactile, &physics0).double_value(&[]);
+            let oracle = oracle_physics(episodes, std::slice::from_ref(w), &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
+            total += sequence_loss_given(model, &batch, &[i % cfg.sequence_len], cfg.no_tactile, &physics0, oracle.as_ref()).double_value(&[]);
         }
     });
     total / windows.len() as f64 * 1e6
@@ -291,7 +324,8 @@ pub fn train_epoch(
         // The history length k ~ U(0, L-1) per sequence (paper A.2).
         let ks: Vec<usize> = chunk.iter().map(|_| rng.below(cfg.sequence_len)).collect();
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
-        let loss = sequence_loss_per_k(model, &batch, &ks, cfg.no_tactile, &physics0);
+        let oracle = oracle_physics(episodes, chunk, &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
+        let loss = sequence_loss_given(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref());
         opt.backward_step(&loss);
         total += loss.double_value(&[]) * 1e6;
         progress(i + 1, batches.len(), total / (i + 1) as f64);
@@ -375,5 +409,47 @@ mod tests {
         let (other, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0, None));
         let by_sequence: Vec<f64> = (0..3).map(|i| (other.get(i) - together.get(i)).abs().max().double_value(&[])).collect();
         assert!(by_sequence[1] > 1e-4 && by_sequence[0] < 1e-6 && by_sequence[2] < 1e-6, "{by_sequence:?}");
+    }
+
+    #[test]
+    fn the_oracle_physics_is_the_scenarios_one_hot_and_replaces_the_estimated_physics() {
+        let _rng = crate::seeded_torch(22);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let mut eps = vec![episode(12), episode(12), episode(12)];
+        eps[1].scenario = "box_3".into();
+        eps[2].scenario = "box_4".into();
+        let windows = [Window { episode: 0, start: 0 }, Window { episode: 1, start: 1 }, Window { episode: 2, start: 2 }];
+        let scenarios = vec!["box_1".to_string(), "box_2".into(), "box_3".into()];
+        assert!(oracle_physics(&eps, &windows, &[], 1, 16, Device::Cpu).is_none());
+        let oracle = oracle_physics(&eps, &windows, &scenarios, 1, 16, Device::Cpu).unwrap();
+        assert_eq!(oracle.size(), [3, 1, 16]);
+        let hot: Vec<Vec<f32>> = (0..3).map(|i| Vec::try_from(oracle.get(i).reshape([-1])).unwrap()).collect();
+        let expect = |k: Option<usize>| (0..16).map(|j| if Some(j) == k { 1.0 } else { 0.0 }).collect::<Vec<f32>>();
+        // box_1 is index 0, box_3 index 2; box_4 is not in the list: no label, all zero.
+        assert_eq!(hot, vec![expect(Some(0)), expect(Some(2)), expect(None)]);
+
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        tch::no_grad(|| {
+            for mut v in model.vs.trainable_variables() {
+                let r = v.randn_like() * 0.3;
+                v.copy_(&r);
+            }
+        });
+        // The validation loss with the oracle is the loss of predictions given the one-hot codes,
+        // window by window (k = i mod L), and differs from the loss with the estimated physics.
+        let train = TrainConfig { sequence_len: 10, oracle_scenarios: scenarios.clone(), ..Default::default() };
+        let with = validation_loss(&model, &eps, &windows, &train);
+        let without = validation_loss(&model, &eps, &windows, &TrainConfig { oracle_scenarios: Vec::new(), ..train.clone() });
+        let mut by_hand = 0.0;
+        for (i, w) in windows.iter().enumerate() {
+            let batch = SequenceBatch::new(&eps, std::slice::from_ref(w), 10, Device::Cpu);
+            let one = oracle.narrow(0, i as i64, 1);
+            let (pred, given) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[i % 10], false, &one, Some(&one)));
+            assert!(given.equal(&one));
+            by_hand += f64::try_from(pred.mse_loss(&batch.objects.narrow(1, 1, 9), tch::Reduction::Mean)).unwrap();
+        }
+        by_hand = by_hand / 3.0 * 1e6;
+        assert!((with - by_hand).abs() < 1e-6 * by_hand, "with the oracle {with} mm^2, by hand {by_hand}");
+        assert!((with - without).abs() > 1e-3, "the oracle changed nothing: {with} vs {without}");
     }
 }
