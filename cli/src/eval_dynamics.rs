@@ -156,12 +156,13 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
                 WindowError { mse_mm2: errs.iter().map(|e| e.mse_mm2).sum::<f64>() / k, emd_mm: errs.iter().map(|e| e.emd_mm).sum::<f64>() / k, cd_mm: errs.iter().map(|e| e.cd_mm).sum::<f64>() / k }
             };
             for (v, &reset) in variants.iter().enumerate() {
-                let given = match oracle && !reset {
+                let scenario_code = match oracle && !reset {
                     true => training::oracle_physics(episodes, std::slice::from_ref(w), &meta.train.oracle_scenarios, meta.layout.objects, meta.dynamics.physics_dim, tch::Device::Cpu),
-                    false => reset.then(|| physics0.shallow_clone()),
+                    false => None,
                 };
-                let start = if oracle { given.as_ref().unwrap_or(&physics0) } else { &physics0 };
-                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, start, given.as_ref()));
+                let start = scenario_code.as_ref().unwrap_or(&physics0);
+                let given = scenario_code.as_ref().or(reset.then_some(&physics0));
+                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, start, given));
                 let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
                 let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
                 per_scenario[v].entry(ep.scenario.clone()).or_default().push(mean);
@@ -174,7 +175,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         }
         eprintln!();
         for ((per_scenario, ordered), &reset) in per_scenario.into_iter().zip(ordered).zip(variants) {
-            let label = match (reset, !meta.train.oracle_scenarios.is_empty()) {
+            let label = match (reset, oracle) {
                 (true, _) => format!("{label}, predicting from xi_0"),
                 (false, true) => format!("{label}, given the scenario"),
                 (false, false) => label.clone(),

@@ -28,8 +28,8 @@ pub struct TrainArgs {
     pub resume: bool,
     pub device: String,
     pub train: TrainConfig,
-    /// `--oracle-physics`: fills [`TrainConfig::oracle_scenarios`] with the training episodes'
-    /// scenarios, sorted.
+    /// `--oracle-physics`: fills [`TrainConfig::oracle_scenarios`] with the scenarios of the
+    /// episodes under `--bags` (training and validation), sorted.
     pub oracle_physics: bool,
     pub hidden_dim: i64,
     /// See [`DynamicsConfig::lstm_tool_input`].
