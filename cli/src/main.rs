@@ -162,6 +162,13 @@ enum Command {
         /// be resumed without it, to train the estimator's own physics from there.
         #[arg(long)]
         oracle_physics: bool,
+        /// An auxiliary objective, not in the paper: the predictor also predicts the tactile
+        /// codes the bubbles read after each of its steps, and the loss adds this weight times
+        /// that error (m^2 per code unit^2; 1e-5 weighs a code MSE of 1 as a position MSE of
+        /// 10 mm^2). The predictor sees no touch, so it must learn how hard the box presses back
+        /// from the physics vectors. 0: off (the paper's loss).
+        #[arg(long, default_value_t = 0.0)]
+        touch_loss_weight: f64,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -575,6 +582,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             ground_truth,
             no_tactile,
             oracle_physics,
+            touch_loss_weight,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -592,7 +600,10 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
             let push_band_m = if all_steps { None } else { Some(dynamics_data::check_push_band(push_band_m)?) };
-            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, ..Default::default() };
+            if !(touch_loss_weight.is_finite() && touch_loss_weight >= 0.0) {
+                return Err(CliError::Usage(format!("--touch-loss-weight must be a finite number >= 0, got {touch_loss_weight}")));
+            }
+            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
                 bags,

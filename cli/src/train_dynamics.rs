@@ -67,7 +67,7 @@ pub struct TrainReport {
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     tch::set_num_threads(args.threads);
     let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
-    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, ..dynamics_config(&args.task, args.hidden_dim)? };
+    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, ..dynamics_config(&args.task, args.hidden_dim)? };
     if !(0.0..1.0).contains(&args.validation_fraction) {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }
@@ -111,8 +111,9 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let (model, mut meta) = if args.resume {
         let (model, mut meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
         if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m {
-            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only), --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
+            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off), --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
+        meta.train.touch_loss_weight = train_cfg.touch_loss_weight;
         if args.oracle_physics && meta.train.oracle_scenarios != train_cfg.oracle_scenarios {
             return Err(CliError::Usage(format!("--resume --oracle-physics: the checkpoint's oracle scenarios [{}] differ from these bags' [{}]", meta.train.oracle_scenarios.join(", "), train_cfg.oracle_scenarios.join(", "))));
         }
@@ -152,6 +153,9 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         layout.nodes(),
         if args.train.no_tactile { "; tactile input zeroed (--no-tactile)" } else { "" }
     );
+    if train_cfg.touch_loss_weight > 0.0 {
+        eprintln!("[train] auxiliary touch prediction (not in the paper): the predictor's touch head, weight {:.1e} m^2 per code unit^2", train_cfg.touch_loss_weight);
+    }
     let mut opt = training::optimizer(&model, meta.learning_rate);
     if args.resume {
         let state = training::optimizer_path(&last_stem(stem));
@@ -176,13 +180,15 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         };
         let epoch_start = Instant::now();
         let width = 30;
-        let train_loss = training::train_epoch(&model, &mut opt, &episodes, &windows, &train_cfg, &mut rng, &mut |i, n, mean| {
+        let losses = training::train_epoch(&model, &mut opt, &episodes, &windows, &train_cfg, &mut rng, &mut |i, n, mean| {
             let filled = i * width / n.max(1);
             let eta = epoch_start.elapsed().as_secs_f64() / i as f64 * (n - i) as f64;
             eprint!("\r[train] epoch {}/{} [{}{}] {i}/{n} loss {mean:.3} mm^2, {eta:.0} s left   ", epoch + 1, args.epochs, "#".repeat(filled), ".".repeat(width - filled));
         });
+        let train_loss = losses.position_mm2;
         let val_loss = training::validation_loss(&model, &episodes, &val_w, &train_cfg);
-        eprintln!("\r[train] epoch {}/{}: training {train_loss:.3} mm^2, validation {val_loss:.3} mm^2, lr {:.2e}, {:.0} s{}", epoch + 1, args.epochs, meta.learning_rate, epoch_start.elapsed().as_secs_f64(), " ".repeat(20));
+        let touch = losses.touch.map(|t| format!(", touch code MSE {t:.4}")).unwrap_or_default();
+        eprintln!("\r[train] epoch {}/{}: training {train_loss:.3} mm^2{touch}, validation {val_loss:.3} mm^2, lr {:.2e}, {:.0} s{}", epoch + 1, args.epochs, meta.learning_rate, epoch_start.elapsed().as_secs_f64(), " ".repeat(20));
         meta.history.push((train_loss, val_loss));
         meta.epochs = epoch + 1;
         meta.seconds = before + start.elapsed().as_secs_f64();

@@ -80,6 +80,12 @@ pub struct DynamicsConfig {
     /// before this option read as `false`, the earlier network.
     #[serde(default)]
     pub lstm_tool_input: bool,
+    /// The predictor also predicts the tactile code each tool node will read after the step,
+    /// from its node state ([`Predictor::step_with_touch`]): an auxiliary objective, not in the
+    /// paper (see [`crate::training::TrainConfig::touch_loss_weight`]). The head has no effect on
+    /// the predicted particles. Checkpoints written before this option read as `false`.
+    #[serde(default)]
+    pub touch_head: bool,
 }
 
 impl Default for DynamicsConfig {
@@ -101,6 +107,7 @@ impl Default for DynamicsConfig {
             physics_init_std: 0.1,
             activation: Activation::Relu,
             lstm_tool_input: true,
+            touch_head: false,
         }
     }
 }
@@ -953,6 +960,9 @@ pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Devi
 #[derive(Debug)]
 pub struct Predictor {
     net: GraphNet,
+    /// With [`DynamicsConfig::touch_head`]: tool node state `[H]` -> the tool node's tactile
+    /// code after the step `[tactile_dim]`.
+    touch_head: Option<Mlp>,
     layout: SceneLayout,
     cfg: DynamicsConfig,
 }
@@ -969,7 +979,14 @@ impl Predictor {
 
     pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Predictor, ModelError> {
         let node_input = 3 + 3 + cfg.physics_dim;
-        Ok(Predictor { net: GraphNet::new(&(p / "net"), cfg, node_input)?, layout, cfg: cfg.clone() })
+        let touch_head = match cfg.touch_head {
+            true => Some(Mlp::new(
+                &(p / "touch_head"),
+                &MlpConfig { input_dim: cfg.hidden_dim, hidden_dim: cfg.hidden_dim, output_dim: cfg.tactile_dim, layers: cfg.mlp_layers, activation: cfg.activation },
+            )?),
+            false => None,
+        };
+        Ok(Predictor { net: GraphNet::new(&(p / "net"), cfg, node_input)?, touch_head, layout, cfg: cfg.clone() })
     }
 
     pub fn layout(&self) -> SceneLayout {
@@ -979,10 +996,29 @@ impl Predictor {
     /// Object particles at t+1 `[B, O*P, 3]` from those at t, the physics `[B, O, D]` and the tool
     /// particles at t and t+1 `[B, T*P, 3]`.
     pub fn step(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> Tensor {
-        let x = node_features(&self.layout, objects, tools_prev, tools_now, physics, None);
+        self.step_inner(objects, physics, tools_prev, tools_now, false).0
+    }
+
+    /// [`Predictor::step`], and with [`DynamicsConfig::touch_head`] the tactile codes the tool
+    /// nodes are predicted to read at t+1 `[B, T*P, tactile_dim]` (`None` without the head). The
+    /// head reads the tool nodes' states after propagation, which carry what the edges from the
+    /// object nodes (and so their physics vectors) sent; the particles are the same as `step`'s.
+    pub fn step_with_touch(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> (Tensor, Option<Tensor>) {
+        self.step_inner(objects, physics, tools_prev, tools_now, true)
+    }
+
+    /// The step, with the touch head's prediction when `touch` (the planner's rollouts skip it).
+    fn step_inner(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, touch: bool) -> (Tensor, Option<Tensor>) {
+        let l = &self.layout;
+        let x = node_features(l, objects, tools_prev, tools_now, physics, None);
         let graph = radius_graph(&Tensor::cat(&[objects, tools_prev], 1), self.cfg.radius_m);
-        let h = self.net.propagate(&x, &graph, &self.layout);
-        self.net.move_objects(objects, &h, &self.layout)
+        let h = self.net.propagate(&x, &graph, l);
+        let touch = self.touch_head.as_ref().filter(|_| touch).map(|head| {
+            let b = objects.size()[0];
+            let tools = h.view([b, l.nodes(), self.cfg.hidden_dim]).narrow(1, l.object_nodes(), l.tool_nodes());
+            head.forward(&tools.reshape([b * l.tool_nodes(), self.cfg.hidden_dim])).view([b, l.tool_nodes(), self.cfg.tactile_dim])
+        });
+        (self.net.move_objects(objects, &h, l), touch)
     }
 
     /// Predicted object particles `[B, H, O*P, 3]` for `B` tool paths `[B, H+1, T*P, 3]` (tool

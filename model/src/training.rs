@@ -43,11 +43,21 @@ pub struct TrainConfig {
     /// one: how much a physics vector that knows the box is worth to the prediction. Empty (and
     /// what checkpoints written before this option read as): the estimated physics.
     pub oracle_scenarios: Vec<String>,
+    /// An auxiliary objective, not in the paper (`robopack train --touch-loss-weight W`): at every
+    /// step the predictor takes, its touch head ([`DynamicsConfig::touch_head`]) predicts the
+    /// tactile codes the tool nodes read after the step, and the loss adds `W` x that
+    /// prediction's mean squared error (codes are the autoencoder's units; `W` is in m^2 per
+    /// code unit^2, so W = 1e-5 makes a code MSE of 1 weigh as much as a position MSE of
+    /// 10 mm^2). The predictor sees no touch, so what it can know of how hard a box presses back
+    /// reaches it through the physics vectors the estimator built from the touch history. With
+    /// `no_tactile` the codes it predicts are zeroed too. 0 (and what checkpoints written before
+    /// this option read as): off. The validation loss stays the position MSE alone.
+    pub touch_loss_weight: f64,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new() }
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0 }
     }
 }
 
@@ -142,6 +152,25 @@ pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, 
 /// `Some`, replaces the estimated physics for the predictor (see [`predict_sequence_with`]).
 /// Returns the predictions and the physics vectors the predictor was given (or would have been).
 pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>) -> (Tensor, Tensor) {
+    let run = run_sequence(model, batch, ks, no_tactile, physics0, given, false);
+    (run.objects, run.physics)
+}
+
+/// What [`run_sequence`] returns.
+pub struct SequenceRun {
+    /// Predicted object particles `[B, L-1, O*P, 3]`.
+    pub objects: Tensor,
+    /// The physics vectors the predictor was given (or would have been) `[B, O, D]`.
+    pub physics: Tensor,
+    /// With `touch` and a touch head: the mean squared error of the tactile codes the predictor
+    /// predicted for its steps against the recorded ones (zeroed with `no_tactile`), over every
+    /// predicted step, tool node and code component; `None` otherwise or when no sequence
+    /// reached the predictor.
+    pub touch_mse: Option<Tensor>,
+}
+
+/// [`predict_sequence_per_k`], and with `touch` the touch head's error ([`SequenceRun::touch_mse`]).
+pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, touch: bool) -> SequenceRun {
     let (b, l) = (batch.objects.size()[0], batch.objects.size()[1] as usize);
     assert_eq!(ks.len() as i64, b, "one history length per sequence");
     let o = model.layout.objects;
@@ -150,6 +179,8 @@ pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usi
     let start = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
     let (mut objects, mut physics, mut h, mut c) = (start.objects, start.physics, start.lstm.h(), start.lstm.c());
     let mut out = Vec::with_capacity(l - 1);
+    let mut touch_sq: Vec<Tensor> = Vec::new();
+    let mut touch_n = 0i64;
     for s in 1..l {
         let (est, pred): (Vec<i64>, Vec<i64>) = (0..b).partition(|&i| s <= ks[i as usize]);
         let (tp, tn) = (batch.tools.select(1, s as i64 - 1), batch.tools.select(1, s as i64));
@@ -169,12 +200,18 @@ pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usi
         if !pred.is_empty() {
             let idx = Tensor::from_slice(&pred).to_device(device);
             let for_predictor = given.unwrap_or(&physics).index_select(0, &idx);
-            let next = model.predictor.step(&objects.index_select(0, &idx), &for_predictor, &tp.index_select(0, &idx), &tn.index_select(0, &idx));
+            let (next, felt) = model.predictor.step_with_touch(&objects.index_select(0, &idx), &for_predictor, &tp.index_select(0, &idx), &tn.index_select(0, &idx));
+            if let Some(felt) = felt.filter(|_| touch) {
+                let recorded = codes.select(1, s as i64).index_select(0, &idx);
+                touch_sq.push((felt - &recorded).square().sum(Kind::Float));
+                touch_n += recorded.numel() as i64;
+            }
             objects = objects.index_copy(0, &idx, &next);
         }
         out.push(objects.shallow_clone());
     }
-    (Tensor::stack(&out, 1), given.map(|g| g.shallow_clone()).unwrap_or(physics))
+    let touch_mse = (touch_n > 0).then(|| Tensor::stack(&touch_sq, 0).sum(Kind::Float) / touch_n as f64);
+    SequenceRun { objects: Tensor::stack(&out, 1), physics: given.map(|g| g.shallow_clone()).unwrap_or(physics), touch_mse }
 }
 
 /// MSE of the object particles over steps 1..L, in m^2.
@@ -190,9 +227,15 @@ pub fn sequence_loss_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize]
 /// [`sequence_loss_per_k`]; with `oracle` (see [`oracle_physics`]) the estimator starts from it
 /// and the predictor is given it in place of the estimated physics.
 fn sequence_loss_given(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>) -> Tensor {
-    let (pred, _) = predict_sequence_per_k(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle);
+    sequence_losses(model, batch, ks, no_tactile, physics0, oracle, false).0
+}
+
+/// The position MSE (m^2) of [`sequence_loss_given`] and, with `touch`, the touch head's error
+/// ([`SequenceRun::touch_mse`]).
+fn sequence_losses(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, touch: bool) -> (Tensor, Option<Tensor>) {
+    let run = run_sequence(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle, touch);
     let l = batch.objects.size()[1];
-    pred.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean)
+    (run.objects.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean), run.touch_mse)
 }
 
 /// The privileged physics vectors of [`TrainConfig::oracle_scenarios`] for a batch of windows:
@@ -304,7 +347,19 @@ pub fn validation_loss(model: &Dynamics, episodes: &[EpisodeData], windows: &[Wi
 /// Progress of one epoch: (batch index, batches, running mean loss in mm^2).
 pub type Progress<'a> = dyn FnMut(usize, usize, f64) + 'a;
 
-/// One pass over the training windows in seeded order; returns the mean training loss (mm^2).
+/// The mean losses of a training epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpochLosses {
+    /// Position MSE (mm^2), what the validation loss measures.
+    pub position_mm2: f64,
+    /// The touch head's code MSE (code units^2) over the batches that reached the predictor;
+    /// `None` with [`TrainConfig::touch_loss_weight`] 0.
+    pub touch: Option<f64>,
+}
+
+/// One pass over the training windows in seeded order; returns the mean position MSE (mm^2)
+/// and, with [`TrainConfig::touch_loss_weight`], the touch head's mean error. `progress` gets
+/// the running mean position MSE.
 pub fn train_epoch(
     model: &Dynamics,
     opt: &mut Adam,
@@ -313,24 +368,34 @@ pub fn train_epoch(
     cfg: &TrainConfig,
     rng: &mut Rng,
     progress: &mut Progress,
-) -> f64 {
+) -> EpochLosses {
     let device = model.vs.device();
     let mut order = train_windows.to_vec();
     rng.shuffle(&mut order);
     let batches: Vec<&[Window]> = order.chunks(cfg.batch_size.max(1)).collect();
     let mut total = 0.0;
+    let (mut touch_total, mut touch_batches) = (0.0, 0usize);
+    let touch = cfg.touch_loss_weight > 0.0;
     for (i, chunk) in batches.iter().enumerate() {
         let batch = SequenceBatch::new(episodes, chunk, cfg.sequence_len, device);
         // The history length k ~ U(0, L-1) per sequence (paper A.2).
         let ks: Vec<usize> = chunk.iter().map(|_| rng.below(cfg.sequence_len)).collect();
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
         let oracle = oracle_physics(episodes, chunk, &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
-        let loss = sequence_loss_given(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref());
+        let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch);
+        total += position.double_value(&[]) * 1e6;
+        let loss = match touch_mse {
+            Some(t) => {
+                touch_total += t.double_value(&[]);
+                touch_batches += 1;
+                position + t * cfg.touch_loss_weight
+            }
+            None => position,
+        };
         opt.backward_step(&loss);
-        total += loss.double_value(&[]) * 1e6;
         progress(i + 1, batches.len(), total / (i + 1) as f64);
     }
-    total / batches.len().max(1) as f64
+    EpochLosses { position_mm2: total / batches.len().max(1) as f64, touch: touch.then(|| touch_total / touch_batches.max(1) as f64) }
 }
 
 /// Splits episodes into training and validation windows.
@@ -451,5 +516,72 @@ mod tests {
         by_hand = by_hand / 3.0 * 1e6;
         assert!((with - by_hand).abs() < 1e-6 * by_hand, "with the oracle {with} mm^2, by hand {by_hand}");
         assert!((with - without).abs() > 1e-3, "the oracle changed nothing: {with} vs {without}");
+    }
+
+    #[test]
+    fn the_touch_head_scores_the_predictors_steps_leaves_the_particles_alone_and_teaches_the_physics_lstm() {
+        let _rng = crate::seeded_torch(23);
+        let eps = [episode(12)];
+        let with_head = |touch_head: bool| {
+            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, touch_head, ..Default::default() };
+            let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+            tch::no_grad(|| {
+                for (name, mut v) in model.vs.variables() {
+                    // The same draw for the shared variables whether or not the head exists.
+                    let mut g = Rng::new(name.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+                    // Small, so the estimator's steps leave the box within the tools' radius (a box
+                    // moved out of it sends the tools nothing, and their touch no gradient).
+                    let vals: Vec<f32> = (0..v.numel()).map(|_| (g.below(2001) as f32 / 1000.0 - 1.0) * 0.15).collect();
+                    v.copy_(&Tensor::from_slice(&vals).view(v.size().as_slice()));
+                }
+            });
+            model
+        };
+        let (model, plain) = (with_head(true), with_head(false));
+        let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 2 }];
+        let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
+        let physics0 = sample_physics0(2, 1, 16, 0.1, 5, Device::Cpu);
+        let ks = [0usize, 4];
+
+        // The head changes no predicted particle, and is scored only when asked.
+        let run = tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, true));
+        let (without, _) = tch::no_grad(|| predict_sequence_per_k(&plain, &batch, &ks, false, &physics0, None));
+        assert!(run.objects.allclose(&without, 1e-6, 1e-7, false), "the touch head moved the particles");
+        assert!(tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, false)).touch_mse.is_none());
+        assert!(tch::no_grad(|| run_sequence(&plain, &batch, &ks, false, &physics0, None, true)).touch_mse.is_none());
+        // All history (k = L-1): the predictor takes no step, nothing to score.
+        assert!(tch::no_grad(|| run_sequence(&model, &batch, &[9, 9], false, &physics0, None, true)).touch_mse.is_none());
+
+        // By hand for k = 0 (every step the predictor's): the mean over steps 1..L, tool nodes and
+        // code components of (predicted - recorded)^2, the recorded codes zeroed without touch.
+        for no_tactile in [false, true] {
+            let one = SequenceBatch::new(&eps, &windows[..1], 10, Device::Cpu);
+            let p0 = physics0.narrow(0, 0, 1);
+            let got = tch::no_grad(|| run_sequence(&model, &one, &[0], no_tactile, &p0, None, true)).touch_mse.unwrap().double_value(&[]);
+            let (mut objects, mut sq, mut n) = (one.objects.select(1, 0), 0.0, 0i64);
+            tch::no_grad(|| {
+                for s in 1..10 {
+                    let (next, felt) = model.predictor.step_with_touch(&objects, &p0, &one.tools.select(1, s - 1), &one.tools.select(1, s));
+                    let felt = felt.unwrap();
+                    assert_eq!(felt.size(), [1, 40, 5]);
+                    let recorded = if no_tactile { one.codes.select(1, s).zeros_like() } else { one.codes.select(1, s) };
+                    sq += f64::try_from((felt - &recorded).square().sum(Kind::Double)).unwrap();
+                    n += recorded.numel() as i64;
+                    objects = next;
+                }
+            });
+            let by_hand = sq / n as f64;
+            assert!((got - by_hand).abs() < 1e-5 * by_hand, "no_tactile {no_tactile}: touch MSE {got}, by hand {by_hand}");
+        }
+
+        // The predictor sees no touch: the error's gradient reaches the estimator's physics LSTM
+        // through the physics vectors the predictor is given (sequence 1 has 4 history steps;
+        // sequence 0 none, so its physics is xi_0, a constant).
+        let run = run_sequence(&model, &batch, &ks, false, &physics0, None, true);
+        run.touch_mse.as_ref().unwrap().backward();
+        let vars = model.vs.variables();
+        let grad = |name: &str| vars[name].grad().abs().sum(Kind::Double).double_value(&[]);
+        assert!(grad("estimator.physics_lstm.weight_ih_l0") > 0.0 && grad("estimator.physics_head.l0.weight") > 0.0);
+        assert!(grad("predictor.touch_head.l0.weight") > 0.0);
     }
 }
