@@ -523,7 +523,7 @@ mod tests {
         let _rng = crate::seeded_torch(23);
         let eps = [episode(12)];
         let with_head = |touch_head: bool| {
-            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, touch_head, ..Default::default() };
+            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, touch_head, touch_head_reads_physics: touch_head, ..Default::default() };
             let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
             tch::no_grad(|| {
                 for (name, mut v) in model.vs.variables() {
