@@ -67,7 +67,7 @@ pub struct TrainReport {
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     tch::set_num_threads(args.threads);
     let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
-    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, touch_head_reads_physics: args.train.touch_loss_weight > 0.0, ..dynamics_config(&args.task, args.hidden_dim)? };
+    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, ..dynamics_config(&args.task, args.hidden_dim)? };
     if !(0.0..1.0).contains(&args.validation_fraction) {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }

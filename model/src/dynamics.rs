@@ -81,18 +81,14 @@ pub struct DynamicsConfig {
     #[serde(default)]
     pub lstm_tool_input: bool,
     /// The predictor also predicts the tactile code each tool node will read after the step,
-    /// from its node state ([`Predictor::step_with_touch`]): an auxiliary objective, not in the
-    /// paper (see [`crate::training::TrainConfig::touch_loss_weight`]). The head has no effect on
-    /// the predicted particles. Checkpoints written before this option read as `false`.
+    /// from the node's state and the mean physics vector of the scene's objects (the box's, in
+    /// box pushing; [`Predictor::step_with_touch`]): an auxiliary objective, not in the paper (see
+    /// [`crate::training::TrainConfig::touch_loss_weight`]). Reading the physics vector directly,
+    /// the touch error reaches it through one MLP, whether or not the graph network has learnt to
+    /// use it yet. The head has no effect on the predicted particles. Checkpoints written before
+    /// this option read as `false`.
     #[serde(default)]
     pub touch_head: bool,
-    /// The touch head also reads the physics vectors directly: each tool node's input is its
-    /// state and the mean physics vector of the scene's objects (the box's, in box pushing), so
-    /// the touch error reaches the physics vector through one MLP, whether or not the graph
-    /// network has learnt to use it yet. Checkpoints written before this option read as `false`
-    /// (the node state alone).
-    #[serde(default)]
-    pub touch_head_reads_physics: bool,
 }
 
 impl Default for DynamicsConfig {
@@ -115,7 +111,6 @@ impl Default for DynamicsConfig {
             activation: Activation::Relu,
             lstm_tool_input: true,
             touch_head: false,
-            touch_head_reads_physics: false,
         }
     }
 }
@@ -968,9 +963,8 @@ pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Devi
 #[derive(Debug)]
 pub struct Predictor {
     net: GraphNet,
-    /// With [`DynamicsConfig::touch_head`]: tool node state `[H]` (and with
-    /// `touch_head_reads_physics` the objects' mean physics vector `[D]`) -> the tool node's
-    /// tactile code after the step `[tactile_dim]`.
+    /// With [`DynamicsConfig::touch_head`]: tool node state `[H]` and the objects' mean physics
+    /// vector `[D]` -> the tool node's tactile code after the step `[tactile_dim]`.
     touch_head: Option<Mlp>,
     layout: SceneLayout,
     cfg: DynamicsConfig,
@@ -992,7 +986,7 @@ impl Predictor {
             true => Some(Mlp::new(
                 &(p / "touch_head"),
                 &MlpConfig {
-                    input_dim: cfg.hidden_dim + if cfg.touch_head_reads_physics { cfg.physics_dim } else { 0 },
+                    input_dim: cfg.hidden_dim + cfg.physics_dim,
                     hidden_dim: cfg.hidden_dim,
                     output_dim: cfg.tactile_dim,
                     layers: cfg.mlp_layers,
@@ -1017,9 +1011,8 @@ impl Predictor {
     /// [`Predictor::step`], and with [`DynamicsConfig::touch_head`] the tactile codes the tool
     /// nodes are predicted to read at t+1 `[B, T*P, tactile_dim]` (`None` without the head). The
     /// head reads the tool nodes' states after propagation, which carry what the edges from the
-    /// object nodes (and so their physics vectors) sent, and with
-    /// [`DynamicsConfig::touch_head_reads_physics`] the objects' mean physics vector; the
-    /// particles are the same as `step`'s.
+    /// object nodes (and so their physics vectors) sent, and the objects' mean physics vector;
+    /// the particles are the same as `step`'s.
     pub fn step_with_touch(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> (Tensor, Option<Tensor>) {
         self.step_inner(objects, physics, tools_prev, tools_now, true)
     }
@@ -1033,15 +1026,10 @@ impl Predictor {
         let touch = self.touch_head.as_ref().filter(|_| touch).map(|head| {
             let b = objects.size()[0];
             let tools = h.view([b, l.nodes(), self.cfg.hidden_dim]).narrow(1, l.object_nodes(), l.tool_nodes());
-            let input = match self.cfg.touch_head_reads_physics {
-                true => {
-                    let mean = physics.to_kind(tools.kind()).mean_dim([1i64].as_slice(), true, tools.kind());
-                    Tensor::cat(&[tools, mean.expand([b, l.tool_nodes(), self.cfg.physics_dim], false)], 2)
-                }
-                false => tools,
-            };
-            let width = input.size()[2];
-            head.forward(&input.reshape([b * l.tool_nodes(), width])).view([b, l.tool_nodes(), self.cfg.tactile_dim])
+            let d = self.cfg.physics_dim;
+            let mean = physics.to_kind(tools.kind()).mean_dim([1i64].as_slice(), true, tools.kind());
+            let input = Tensor::cat(&[tools, mean.expand([b, l.tool_nodes(), d], false)], 2);
+            head.forward(&input.reshape([b * l.tool_nodes(), self.cfg.hidden_dim + d])).view([b, l.tool_nodes(), self.cfg.tactile_dim])
         });
         (self.net.move_objects(objects, &h, l), touch)
     }

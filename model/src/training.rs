@@ -200,8 +200,13 @@ pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_ta
         if !pred.is_empty() {
             let idx = Tensor::from_slice(&pred).to_device(device);
             let for_predictor = given.unwrap_or(&physics).index_select(0, &idx);
-            let (next, felt) = model.predictor.step_with_touch(&objects.index_select(0, &idx), &for_predictor, &tp.index_select(0, &idx), &tn.index_select(0, &idx));
-            if let Some(felt) = felt.filter(|_| touch) {
+            let (from, tp, tn) = (objects.index_select(0, &idx), tp.index_select(0, &idx), tn.index_select(0, &idx));
+            // The head only where its error is wanted (validation and evaluation skip it).
+            let (next, felt) = match touch {
+                true => model.predictor.step_with_touch(&from, &for_predictor, &tp, &tn),
+                false => (model.predictor.step(&from, &for_predictor, &tp, &tn), None),
+            };
+            if let Some(felt) = felt {
                 let recorded = codes.select(1, s as i64).index_select(0, &idx);
                 touch_sq.push((felt - &recorded).square().sum(Kind::Float));
                 touch_n += recorded.numel() as i64;
@@ -523,7 +528,7 @@ mod tests {
         let _rng = crate::seeded_torch(23);
         let eps = [episode(12)];
         let with_head = |touch_head: bool| {
-            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, touch_head, touch_head_reads_physics: touch_head, ..Default::default() };
+            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, touch_head, ..Default::default() };
             let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
             tch::no_grad(|| {
                 for (name, mut v) in model.vs.variables() {
