@@ -16,7 +16,7 @@ use sim::episode::{Episode, EpisodeConfig, Scenario, Sink};
 use sim::rng::Rng;
 use sim::scene::BoxConfig;
 use sim::scripted::{drive_to, run_waypoints, wait, PackingPush, Push, PUSH_APPROACH_M};
-use sim::world::SupportFriction;
+use sim::world::{GripConfig, SupportFriction};
 
 use crate::CliError;
 
@@ -165,22 +165,44 @@ fn collect_episode(dir: &Path, scenario: Scenario, seed: u64, args: &CollectArgs
 /// How one box moved under a push: translation (mm) and yaw change (degrees), and what the grip
 /// felt while the end effector pushed (the grip spring's force in the table plane, which the
 /// bubbles report as shear: its mean and peak, N).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PushResponse {
     pub translation_mm: [f64; 2],
     pub yaw_deg: f64,
     pub mean_force_n: f64,
     pub peak_force_n: f64,
+    /// What a perfect touch sensor reads of the push: [`touch_features`] of the grip's deflection
+    /// over it (the bubbles' flow is rendered from the rod's motion in the grip, so the rendered
+    /// readings hold nothing beyond that motion).
+    pub touch: Vec<f64>,
+    /// The push itself, each over its range: the contact offset from the box's centre line (in
+    /// [-1, 1] for +-4 cm) and the push direction's angle off the face normal (in [-1, 1] for
+    /// +-0.44 rad).
+    pub geometry: [f64; 2],
+}
+
+/// The simulated world's settings `robopack sim push-response` may change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushWorld {
+    pub support_friction: SupportFriction,
+    pub grip: GripConfig,
+}
+
+impl Default for PushWorld {
+    fn default() -> Self {
+        PushWorld { support_friction: SupportFriction::Distributed, grip: GripConfig::default() }
+    }
 }
 
 /// The box's planar pose change over the first scripted push of episode `seed` (the same push
 /// for every box: the initial pose and the push depend on the seed only), settled for 0.5 s
 /// after it, and the grip force over the push itself (the waypoint from the push's start to its
 /// end, every physics step). Sensors are simulated as in `collect` but nothing is written.
-pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: SupportFriction) -> PushResponse {
+pub fn push_response(box_config: BoxConfig, seed: u64, world: PushWorld) -> PushResponse {
     let scenario = Scenario::BoxPushing(box_config);
     let mut cfg = EpisodeConfig::new(scenario, seed);
-    cfg.world.support_friction = support_friction;
+    cfg.world.support_friction = world.support_friction;
+    cfg.world.grip = world.grip;
     cfg.camera_every = u64::MAX;
     cfg.ground_truth_every = u64::MAX;
     let mut ep = Episode::new(cfg);
@@ -188,28 +210,106 @@ pub fn push_response(box_config: BoxConfig, seed: u64, support_friction: Support
     let mut sink = crate::sim_tools::Discard;
     wait(&mut ep, 24, &mut sink);
     let before = ep.world().box_pose();
-    let waypoints = random_push(&mut rng, &before, PUSH_APPROACH_M).waypoints(&before);
+    let push = random_push(&mut rng, &before, PUSH_APPROACH_M);
+    let waypoints = push.waypoints(&before);
     // Waypoints: above the start, the start, the push's end, above the end.
     run_waypoints(&mut ep, &waypoints[..2], 1200, &mut sink);
     let (mut sum, mut peak, mut n) = (0.0f64, 0.0f64, 0usize);
+    let mut deflections: Vec<[f64; 6]> = Vec::new();
     drive_to(&mut ep, waypoints[2], 1200, &mut sink, |ep| {
         let f = ep.world().grip_force_ee();
         let planar = f.x.hypot(f.y) as f64;
         sum += planar;
         peak = peak.max(planar);
         n += 1;
+        let d = ep.world().grip_deflection();
+        let (t, r) = (d.translation.vector, d.rotation.scaled_axis());
+        deflections.push([t.x, t.y, t.z, r.x, r.y, r.z].map(|v| v as f64));
     });
     run_waypoints(&mut ep, &waypoints[3..], 1200, &mut sink);
     wait(&mut ep, 120, &mut sink);
     let after = ep.world().box_pose();
     let d = after.translation.vector - before.translation.vector;
     let yaw = (before.rotation.inverse() * after.rotation).euler_angles().2 as f64;
-    PushResponse { translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3], yaw_deg: yaw.to_degrees(), mean_force_n: sum / n.max(1) as f64, peak_force_n: peak }
+    // The push's angle off the normal of the face it aims at (faces are a quarter turn apart).
+    let quarter = std::f32::consts::FRAC_PI_2;
+    let off = (push.angle_rad - before.rotation.euler_angles().2 + quarter / 2.0).rem_euclid(quarter) - quarter / 2.0;
+    PushResponse {
+        translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3],
+        yaw_deg: yaw.to_degrees(),
+        mean_force_n: sum / n.max(1) as f64,
+        peak_force_n: peak,
+        touch: touch_features(&deflections),
+        geometry: [push.contact_offset_m as f64 / 0.04, off as f64 / 0.44],
+    }
+}
+
+/// Statistics of the grip's deflection over a push (end-effector frame, which the push
+/// direction sets: translation x, y, z in metres, rotation as a scaled axis x, y, z in
+/// radians): for each component, and for the planar translation's and the rotation's norms, the
+/// mean, the mean magnitude and the peak magnitude (24 values).
+pub fn touch_features(deflections: &[[f64; 6]]) -> Vec<f64> {
+    let n = deflections.len().max(1) as f64;
+    let mut series: Vec<Vec<f64>> = (0..6).map(|k| deflections.iter().map(|d| d[k]).collect()).collect();
+    series.push(deflections.iter().map(|d| d[0].hypot(d[1])).collect());
+    series.push(deflections.iter().map(|d| (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]).sqrt()).collect());
+    series
+        .iter()
+        .flat_map(|s| {
+            let mean = s.iter().sum::<f64>() / n;
+            let mean_abs = s.iter().map(|v| v.abs()).sum::<f64>() / n;
+            let peak = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            [mean, mean_abs, peak]
+        })
+        .collect()
+}
+
+/// How well a perfect touch sensor tells the boxes apart over one push: the cross-validated
+/// accuracy of a linear classifier ([`crate::eval_latents::cv_accuracy`], 5 folds) and its
+/// label-shuffled mean and 95th percentile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TouchProbe {
+    /// On [`touch_features`].
+    pub touch: [f64; 3],
+    /// On the touch features times a quadratic in the push's geometry (1, offset, angle, their
+    /// squares and product), and the geometry terms: whether the touch tells the boxes apart
+    /// once the classifier knows where and how the box was pushed (the estimator does: it sees
+    /// the particles and the actions).
+    pub given_push: [f64; 3],
+}
+
+/// Ridge of the probe's pooled covariance, on standardised features: `eval-latents`' on the 24
+/// touch features, more on the 149 of the probe given the push.
+const TOUCH_PROBE_RIDGE: [f64; 2] = [1.0, 10.0];
+/// Label shuffles behind the probe's chance level.
+const TOUCH_PROBE_SHUFFLES: usize = 40;
+
+/// [`TouchProbe`] of the pushes `by_box[b]` of each box `b`.
+pub fn touch_probe(by_box: &[Vec<PushResponse>], seed: u64) -> TouchProbe {
+    let y: Vec<usize> = by_box.iter().enumerate().flat_map(|(b, runs)| runs.iter().map(move |_| b)).collect();
+    let runs: Vec<&PushResponse> = by_box.iter().flatten().collect();
+    let plain: Vec<Vec<f64>> = runs.iter().map(|r| r.touch.clone()).collect();
+    let given: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| {
+            let [a, b] = r.geometry;
+            let basis = [1.0, a, b, a * a, b * b, a * b];
+            r.touch.iter().flat_map(|t| basis.map(|g| t * g)).chain(basis[1..].iter().copied()).collect()
+        })
+        .collect();
+    let classes = by_box.len();
+    let folds = crate::eval_latents::stratified_folds(&y, 5);
+    let probe = |x: &[Vec<f64>], ridge: f64| {
+        let acc = crate::eval_latents::cv_accuracy(x, &y, classes, &folds, ridge);
+        let (mean, p95) = crate::eval_latents::shuffled_chance(x, &y, classes, 5, ridge, TOUCH_PROBE_SHUFFLES, seed);
+        [acc, mean, p95]
+    };
+    TouchProbe { touch: probe(&plain, TOUCH_PROBE_RIDGE[0]), given_push: probe(&given, TOUCH_PROBE_RIDGE[1]) }
 }
 
 /// `robopack sim push-response`: each box under the same first push of `seeds` episodes; one
 /// line per box with its mean response and how far it is from the first box's, push by push.
-pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support_friction: SupportFriction) -> Result<String, CliError> {
+pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, world: PushWorld) -> Result<String, CliError> {
     if boxes.is_empty() || seeds == 0 {
         return Err(CliError::Usage("nothing to run (--seeds 0 or no --boxes)".into()));
     }
@@ -218,7 +318,7 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support
         let mut runs = Vec::with_capacity(seeds);
         for k in 0..seeds {
             progress(i * seeds + k, boxes.len() * seeds, b.name());
-            runs.push(push_response(*b, seed + k as u64, support_friction));
+            runs.push(push_response(*b, seed + k as u64, world));
         }
         by_box.push(runs);
     }
@@ -229,8 +329,12 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support
     };
     let norm = |t: [f64; 2]| (t[0] * t[0] + t[1] * t[1]).sqrt();
     let mut out = format!(
-        "first push of {seeds} episode(s) from seed {seed}, the same push for every box; support friction {support_friction:?}\n{:<8} {:>14} {:>12} {:>22} {:>18} {:>14} {:>14}\n",
-        "box", "|move| (mm)", "|yaw| (deg)", format!("|move - {}| (mm)", boxes[0].name()), format!("|yaw - {}| (deg)", boxes[0].name()), "mean |F| (N)", "peak |F| (N)"
+        "first push of {seeds} episode(s) from seed {seed}, the same push for every box; support friction {:?}, grip {} N/m and {} N m/rad\n{:<8} {:>14} {:>12} {:>22} {:>18} {:>14} {:>14}\n",
+        world.support_friction,
+        world.grip.linear_stiffness_n_m,
+        world.grip.angular_stiffness_nm_rad,
+        "box",
+        "|move| (mm)", "|yaw| (deg)", format!("|move - {}| (mm)", boxes[0].name()), format!("|yaw - {}| (deg)", boxes[0].name()), "mean |F| (N)", "peak |F| (N)"
     );
     for (b, runs) in boxes.iter().zip(&by_box) {
         let reference = &by_box[0];
@@ -245,6 +349,14 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, support
             mean(&mut runs.iter().map(|r| r.peak_force_n)),
         );
     }
+    if boxes.len() > 1 && seeds >= 5 {
+        let p = touch_probe(&by_box, seed);
+        let chance = 1.0 / boxes.len() as f64;
+        out += &format!(
+            "perfect-touch probe (linear classifier of the box on the grip's 6-DoF deflection over the push, 5-fold; chance {chance:.3}):\n  touch alone          {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n  touch given the push {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n",
+            p.touch[0], p.touch[1], p.touch[2], p.given_push[0], p.given_push[1], p.given_push[2]
+        );
+    }
     Ok(out)
 }
 
@@ -254,20 +366,57 @@ mod tests {
 
     #[test]
     fn a_centre_weight_turns_the_box_more_than_corner_weights_only_with_distributed_support() {
+        let with = |support_friction| PushWorld { support_friction, ..Default::default() };
         // Episode 7002's first push: off-centre, so the box turns as it slides.
-        let corners = push_response(BoxConfig::Box1, 7002, SupportFriction::Contact);
-        let centre = push_response(BoxConfig::Box2, 7002, SupportFriction::Contact);
+        let corners = push_response(BoxConfig::Box1, 7002, with(SupportFriction::Contact));
+        let centre = push_response(BoxConfig::Box2, 7002, with(SupportFriction::Contact));
         assert!((corners.yaw_deg - centre.yaw_deg).abs() < 0.5, "corner contacts: {corners:?} vs {centre:?}");
         assert!(corners.yaw_deg.abs() > 2.0, "the push turns the box: {corners:?}");
-        let corners = push_response(BoxConfig::Box1, 7002, SupportFriction::Distributed);
-        let centre = push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed);
+        let corners = push_response(BoxConfig::Box1, 7002, with(SupportFriction::Distributed));
+        let centre = push_response(BoxConfig::Box2, 7002, with(SupportFriction::Distributed));
         // Friction under the corners resists turning; under the centre it hardly does.
         assert!(centre.yaw_deg.abs() > 2.0 * corners.yaw_deg.abs() && (centre.yaw_deg - corners.yaw_deg).abs() > 5.0, "distributed: {corners:?} vs {centre:?}");
-        assert_eq!(push_response(BoxConfig::Box2, 7002, SupportFriction::Distributed), centre, "deterministic");
+        assert_eq!(push_response(BoxConfig::Box2, 7002, with(SupportFriction::Distributed)), centre, "deterministic");
         // The grip feels the 320 g box's friction against the 120 g one's: 0.375 x 9.81 x
         // 0.32 = 1.18 N against 0.44 N (more while the box turns).
-        let light = push_response(BoxConfig::Box3, 7002, SupportFriction::Distributed);
+        let light = push_response(BoxConfig::Box3, 7002, with(SupportFriction::Distributed));
         assert!(corners.peak_force_n > 1.0 && light.peak_force_n < 0.8 && corners.mean_force_n > 1.5 * light.mean_force_n, "{corners:?} vs {light:?}");
+    }
+
+    #[test]
+    fn touch_features_are_each_components_mean_mean_magnitude_and_peak() {
+        // Two steps: pushed 2 mm along x and back to -1 mm, turned 0.03 rad about z then none.
+        let f = touch_features(&[[0.002, 0.0, 0.0, 0.0, 0.0, 0.03], [-0.001, 0.0, 0.0, 0.0, 0.0, 0.0]]);
+        assert_eq!(f.len(), 24);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(f[0], 0.0005) && close(f[1], 0.0015) && close(f[2], 0.002), "x: {:?}", &f[0..3]);
+        assert!(f[3..15].iter().all(|v| *v == 0.0), "y, z, rotation x, y: {:?}", &f[3..15]);
+        assert!(close(f[15], 0.015) && close(f[16], 0.015) && close(f[17], 0.03), "rotation z: {:?}", &f[15..18]);
+        assert!(close(f[18], 0.0015) && close(f[20], 0.002), "planar norm: {:?}", &f[18..21]);
+        assert!(close(f[21], 0.015) && close(f[23], 0.03), "rotation norm: {:?}", &f[21..24]);
+        assert!(touch_features(&[]).iter().all(|v| *v == 0.0), "no step, no reading");
+    }
+
+    #[test]
+    fn a_perfect_touch_sensor_tells_the_light_box_from_a_weighted_one() {
+        // Box 3 (120 g) against box 2 (320 g) over the same pushes: the grip feels the friction
+        // of 0.2 kg more (see the test above). Some random pushes graze the box and move it
+        // nowhere, and feel alike whatever the box: the first 12 that move box 2 are kept.
+        let world = PushWorld::default();
+        let pairs: Vec<(PushResponse, PushResponse)> = (7000..7030)
+            .map(|seed| (push_response(BoxConfig::Box2, seed, world), seed))
+            .filter(|(heavy, _)| heavy.translation_mm[0].hypot(heavy.translation_mm[1]) > 2.0)
+            .take(12)
+            .map(|(heavy, seed)| (heavy, push_response(BoxConfig::Box3, seed, world)))
+            .collect();
+        assert_eq!(pairs.len(), 12);
+        let by_box: Vec<Vec<PushResponse>> = vec![pairs.iter().map(|p| p.0.clone()).collect(), pairs.iter().map(|p| p.1.clone()).collect()];
+        assert!(by_box.iter().flatten().all(|r| r.touch.len() == 24 && r.geometry.iter().all(|g| g.abs() <= 1.0)), "{:?}", by_box[0][0]);
+        let p = touch_probe(&by_box, 7000);
+        // Chance is 0.5; with 24 pushes the shuffled labels' 95th percentile is near 0.75.
+        assert!(p.touch[0] >= 0.9 && p.touch[0] > p.touch[2], "{p:?}");
+        assert!(p.touch[1] < 0.65, "shuffled labels are near chance: {p:?}");
+        assert_eq!(touch_probe(&by_box, 7000), p, "deterministic");
     }
 
     #[test]

@@ -387,6 +387,12 @@ enum SimCommand {
         /// distributed or contact (see `collect --support-friction`).
         #[arg(long, default_value = "distributed")]
         support_friction: String,
+        /// The grip's (the bubbles') linear stiffness, N/m (the simulator's default: 500).
+        #[arg(long)]
+        grip_stiffness_n_m: Option<f32>,
+        /// The grip's angular stiffness, N m/rad (the simulator's default: 0.8).
+        #[arg(long)]
+        grip_angular_stiffness_nm_rad: Option<f32>,
     },
 }
 
@@ -680,13 +686,24 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::Sim { command: SimCommand::PushResponse { boxes, seed, seeds, support_friction } } => {
-            let support_friction = collect::parse_support_friction(&support_friction)?;
+        Command::Sim { command: SimCommand::PushResponse { boxes, seed, seeds, support_friction, grip_stiffness_n_m, grip_angular_stiffness_nm_rad } } => {
+            let mut world = collect::PushWorld { support_friction: collect::parse_support_friction(&support_friction)?, ..Default::default() };
+            for (flag, value, field) in [
+                ("--grip-stiffness-n-m", grip_stiffness_n_m, &mut world.grip.linear_stiffness_n_m),
+                ("--grip-angular-stiffness-nm-rad", grip_angular_stiffness_nm_rad, &mut world.grip.angular_stiffness_nm_rad),
+            ] {
+                if let Some(v) = value {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(CliError::Usage(format!("{flag} must be positive, got {v}")));
+                    }
+                    *field = v;
+                }
+            }
             let boxes = boxes
                 .iter()
                 .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
                 .collect::<Result<Vec<_>, _>>()?;
-            print!("{}", collect::push_response_table(&boxes, seed, seeds, support_friction)?);
+            print!("{}", collect::push_response_table(&boxes, seed, seeds, world)?);
             Ok(())
         }
         Command::Sim { command: SimCommand::Snapshot { task, scenario, seed, output } } => {
