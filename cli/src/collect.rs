@@ -64,13 +64,23 @@ pub fn parse_support_friction(name: &str) -> Result<SupportFriction, CliError> {
     }
 }
 
+/// The largest angle of a random push off its face's normal (25 degrees).
+const PUSH_ANGLE_OFF_NORMAL_RAD: f32 = 0.44;
+/// The largest offset of a random push's contact from the face's centre line.
+const PUSH_CONTACT_OFFSET_M: f32 = 0.04;
+
 /// One push aimed at a face of the box: a face chosen at random, a push direction within 25
 /// degrees of its normal, a contact point within 4 cm of the face's centre line, 2 to 6 cm long,
 /// starting `approach_m` before the face.
 fn random_push(rng: &mut Rng, box_pose: &nalgebra::Isometry3<f32>, approach_m: f32) -> Push {
     let yaw = box_pose.rotation.euler_angles().2;
     let face = (rng.next_u64() % 4) as f32 * std::f32::consts::FRAC_PI_2;
-    Push { angle_rad: yaw + face + rng.range(-0.44, 0.44), contact_offset_m: rng.range(-0.04, 0.04), length_m: rng.range(0.02, 0.06), approach_m }
+    Push {
+        angle_rad: yaw + face + rng.range(-PUSH_ANGLE_OFF_NORMAL_RAD, PUSH_ANGLE_OFF_NORMAL_RAD),
+        contact_offset_m: rng.range(-PUSH_CONTACT_OFFSET_M, PUSH_CONTACT_OFFSET_M),
+        length_m: rng.range(0.02, 0.06),
+        approach_m,
+    }
 }
 
 /// `--approach-m`: the run-up before contact, 0 to 10 cm.
@@ -240,7 +250,7 @@ pub fn push_response(box_config: BoxConfig, seed: u64, world: PushWorld) -> Push
         mean_force_n: sum / n.max(1) as f64,
         peak_force_n: peak,
         touch: touch_features(&deflections),
-        geometry: [push.contact_offset_m as f64 / 0.04, off as f64 / 0.44],
+        geometry: [(push.contact_offset_m / PUSH_CONTACT_OFFSET_M) as f64, (off / PUSH_ANGLE_OFF_NORMAL_RAD) as f64],
     }
 }
 

@@ -375,7 +375,8 @@ enum SimCommand {
         output: std::path::PathBuf,
     },
     /// How each box moves under the same push (the first push of a collect episode): whether
-    /// the box configurations differ in their dynamics, which touch can then tell apart.
+    /// the box configurations differ in their dynamics, and (with 5 or more seeds; 24 or more
+    /// make it steadier) how well a perfect touch sensor tells them apart from one push.
     PushResponse {
         #[arg(long, value_delimiter = ',', default_value = "box_1,box_2,box_3,box_4")]
         boxes: Vec<String>,
