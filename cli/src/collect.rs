@@ -18,6 +18,7 @@ use sim::scene::BoxConfig;
 use sim::scripted::{drive_to, run_waypoints, wait, PackingPush, Push, PUSH_APPROACH_M};
 use sim::world::{GripConfig, SupportFriction};
 
+use crate::mlp_probe::MlpProbe;
 use crate::CliError;
 
 /// Writes every emitted message into the bag at its sim-time stamp.
@@ -68,6 +69,8 @@ pub fn parse_support_friction(name: &str) -> Result<SupportFriction, CliError> {
 const PUSH_ANGLE_OFF_NORMAL_RAD: f32 = 0.44;
 /// The largest offset of a random push's contact from the face's centre line.
 const PUSH_CONTACT_OFFSET_M: f32 = 0.04;
+/// The range of a random push's length past contact.
+const PUSH_LENGTH_M: (f32, f32) = (0.02, 0.06);
 
 /// One push aimed at a face of the box: a face chosen at random, a push direction within 25
 /// degrees of its normal, a contact point within 4 cm of the face's centre line, 2 to 6 cm long,
@@ -78,7 +81,7 @@ fn random_push(rng: &mut Rng, box_pose: &nalgebra::Isometry3<f32>, approach_m: f
     Push {
         angle_rad: yaw + face + rng.range(-PUSH_ANGLE_OFF_NORMAL_RAD, PUSH_ANGLE_OFF_NORMAL_RAD),
         contact_offset_m: rng.range(-PUSH_CONTACT_OFFSET_M, PUSH_CONTACT_OFFSET_M),
-        length_m: rng.range(0.02, 0.06),
+        length_m: rng.range(PUSH_LENGTH_M.0, PUSH_LENGTH_M.1),
         approach_m,
     }
 }
@@ -186,9 +189,10 @@ pub struct PushResponse {
     /// readings hold nothing beyond that motion).
     pub touch: Vec<f64>,
     /// The push itself, each over its range: the contact offset from the box's centre line (in
-    /// [-1, 1] for +-4 cm) and the push direction's angle off the face normal (in [-1, 1] for
-    /// +-0.44 rad).
-    pub geometry: [f64; 2],
+    /// [-1, 1] for +-4 cm), the push direction's angle off the face normal (in [-1, 1] for
+    /// +-0.44 rad), the face (-1 for the box's short faces at +-x, 1 for its long ones at +-y)
+    /// and the push's length past contact (in [-1, 1] for 2 to 6 cm).
+    pub geometry: [f64; 4],
 }
 
 /// The simulated world's settings `robopack sim push-response` may change.
@@ -243,14 +247,21 @@ pub fn push_response(box_config: BoxConfig, seed: u64, world: PushWorld) -> Push
     let yaw = (before.rotation.inverse() * after.rotation).euler_angles().2 as f64;
     // The push's angle off the normal of the face it aims at (faces are a quarter turn apart).
     let quarter = std::f32::consts::FRAC_PI_2;
-    let off = (push.angle_rad - before.rotation.euler_angles().2 + quarter / 2.0).rem_euclid(quarter) - quarter / 2.0;
+    let from_x = push.angle_rad - before.rotation.euler_angles().2;
+    let off = (from_x + quarter / 2.0).rem_euclid(quarter) - quarter / 2.0;
+    let long_face = ((from_x - off) / quarter).round().rem_euclid(2.0) == 1.0;
     PushResponse {
         translation_mm: [d.x as f64 * 1e3, d.y as f64 * 1e3],
         yaw_deg: yaw.to_degrees(),
         mean_force_n: sum / n.max(1) as f64,
         peak_force_n: peak,
         touch: touch_features(&deflections),
-        geometry: [(push.contact_offset_m / PUSH_CONTACT_OFFSET_M) as f64, (off / PUSH_ANGLE_OFF_NORMAL_RAD) as f64],
+        geometry: [
+            (push.contact_offset_m / PUSH_CONTACT_OFFSET_M) as f64,
+            (off / PUSH_ANGLE_OFF_NORMAL_RAD) as f64,
+            if long_face { 1.0 } else { -1.0 },
+            ((push.length_m - PUSH_LENGTH_M.0) / (PUSH_LENGTH_M.1 - PUSH_LENGTH_M.0) * 2.0 - 1.0) as f64,
+        ],
     }
 }
 
@@ -274,47 +285,73 @@ pub fn touch_features(deflections: &[[f64; 6]]) -> Vec<f64> {
         .collect()
 }
 
-/// How well a perfect touch sensor tells the boxes apart over one push: the cross-validated
-/// accuracy of a linear classifier ([`crate::eval_latents::cv_accuracy`], 5 folds) and its
-/// label-shuffled mean and 95th percentile.
+/// How well a perfect touch sensor tells the boxes apart over one push, each as the
+/// cross-validated accuracy and its label-shuffled mean and 95th percentile. The `k`-th push of
+/// every box is the same push (the same seed), and the folds keep those together: a classifier
+/// must not meet, in testing, a push it was trained on with another box (on features that hardly
+/// depend on the box, that scores below chance).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TouchProbe {
-    /// On [`touch_features`].
+    /// Linear ([`crate::eval_latents::cv_accuracy`]) on [`touch_features`].
     pub touch: [f64; 3],
-    /// On the touch features times a quadratic in the push's geometry (1, offset, angle, their
-    /// squares and product), and the geometry terms: whether the touch tells the boxes apart
-    /// once the classifier knows where and how the box was pushed (the estimator does: it sees
-    /// the particles and the actions).
+    /// Linear on the touch features times a quadratic in the push's contact offset and angle
+    /// (1, offset, angle, their squares and product), and those terms.
     pub given_push: [f64; 3],
+    /// Nonlinear ([`MlpProbe`]) on the touch features and the push's geometry together: whether
+    /// the touch tells the boxes apart once the classifier knows where and how the box was pushed
+    /// (the estimator does: it sees the particles and the actions). The fourth value is the same
+    /// probe on the geometry alone, the control (the same pushes for every box: chance).
+    pub mlp: [f64; 4],
+    /// As `mlp`, on the pushes that moved the box at least [`MOVED_MM`] (a graze feels alike
+    /// whatever the box), and how many those were.
+    pub mlp_moved: [f64; 4],
+    pub moved: usize,
 }
 
-/// Ridge of the probe's pooled covariance, on standardised features: `eval-latents`' on the 24
-/// touch features, more on the 149 of the probe given the push.
+/// Ridge of the linear probe's pooled covariance, on standardised features: `eval-latents`' on
+/// the 24 touch features, more on the 149 of the probe given the push.
 const TOUCH_PROBE_RIDGE: [f64; 2] = [1.0, 10.0];
-/// Label shuffles behind the probe's chance level.
+/// Label shuffles behind the linear probes' chance level, and the (slower) MLP's.
 const TOUCH_PROBE_SHUFFLES: usize = 40;
+const MLP_PROBE_SHUFFLES: usize = 10;
+/// A push that moved the box less than this grazed it.
+pub const MOVED_MM: f64 = 5.0;
 
-/// [`TouchProbe`] of the pushes `by_box[b]` of each box `b`.
+/// [`TouchProbe`] of the pushes `by_box[b]` of each box `b` (`by_box[b][k]` the same push for
+/// every `b`).
 pub fn touch_probe(by_box: &[Vec<PushResponse>], seed: u64) -> TouchProbe {
-    let y: Vec<usize> = by_box.iter().enumerate().flat_map(|(b, runs)| runs.iter().map(move |_| b)).collect();
-    let runs: Vec<&PushResponse> = by_box.iter().flatten().collect();
-    let plain: Vec<Vec<f64>> = runs.iter().map(|r| r.touch.clone()).collect();
-    let given: Vec<Vec<f64>> = runs
+    let classes = by_box.len();
+    let rows: Vec<(usize, usize, &PushResponse)> = by_box.iter().enumerate().flat_map(|(b, runs)| runs.iter().enumerate().map(move |(k, r)| (b, k, r))).collect();
+    let y: Vec<usize> = rows.iter().map(|r| r.0).collect();
+    let folds: Vec<usize> = rows.iter().map(|r| r.1 % 5).collect();
+    let plain: Vec<Vec<f64>> = rows.iter().map(|r| r.2.touch.clone()).collect();
+    let given: Vec<Vec<f64>> = rows
         .iter()
         .map(|r| {
-            let [a, b] = r.geometry;
+            let [a, b, ..] = r.2.geometry;
             let basis = [1.0, a, b, a * a, b * b, a * b];
-            r.touch.iter().flat_map(|t| basis.map(|g| t * g)).chain(basis[1..].iter().copied()).collect()
+            r.2.touch.iter().flat_map(|t| basis.map(|g| t * g)).chain(basis[1..].iter().copied()).collect()
         })
         .collect();
-    let classes = by_box.len();
-    let folds = crate::eval_latents::stratified_folds(&y, 5);
-    let probe = |x: &[Vec<f64>], ridge: f64| {
+    let linear = |x: &[Vec<f64>], ridge: f64| {
         let acc = crate::eval_latents::cv_accuracy(x, &y, classes, &folds, ridge);
-        let (mean, p95) = crate::eval_latents::shuffled_chance(x, &y, classes, 5, ridge, TOUCH_PROBE_SHUFFLES, seed);
+        let (mean, p95) = crate::eval_latents::shuffled_chance_of(&y, TOUCH_PROBE_SHUFFLES, seed, |perm| crate::eval_latents::cv_accuracy(x, perm, classes, &folds, ridge));
         [acc, mean, p95]
     };
-    TouchProbe { touch: probe(&plain, TOUCH_PROBE_RIDGE[0]), given_push: probe(&given, TOUCH_PROBE_RIDGE[1]) }
+    let mlp = MlpProbe::default();
+    let nonlinear = |keep: &dyn Fn(&PushResponse) -> bool| {
+        let kept: Vec<&(usize, usize, &PushResponse)> = rows.iter().filter(|r| keep(r.2)).collect();
+        let y: Vec<usize> = kept.iter().map(|r| r.0).collect();
+        let folds: Vec<usize> = kept.iter().map(|r| r.1 % 5).collect();
+        let both: Vec<Vec<f64>> = kept.iter().map(|r| r.2.touch.iter().chain(&r.2.geometry).copied().collect()).collect();
+        let push: Vec<Vec<f64>> = kept.iter().map(|r| r.2.geometry.to_vec()).collect();
+        let acc = mlp.cv_accuracy(&both, &y, classes, &folds, seed);
+        let (mean, p95) = crate::eval_latents::shuffled_chance_of(&y, MLP_PROBE_SHUFFLES, seed, |perm| mlp.cv_accuracy(&both, perm, classes, &folds, seed));
+        ([acc, mean, p95, mlp.cv_accuracy(&push, &y, classes, &folds, seed)], kept.len())
+    };
+    let (all, _) = nonlinear(&|_| true);
+    let (moved_probe, moved) = nonlinear(&|r| r.translation_mm[0].hypot(r.translation_mm[1]) >= MOVED_MM);
+    TouchProbe { touch: linear(&plain, TOUCH_PROBE_RIDGE[0]), given_push: linear(&given, TOUCH_PROBE_RIDGE[1]), mlp: all, mlp_moved: moved_probe, moved }
 }
 
 /// `robopack sim push-response`: each box under the same first push of `seeds` episodes; one
@@ -360,11 +397,18 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, world: 
         );
     }
     if boxes.len() > 1 && seeds >= 5 {
+        eprintln!("[push-response] fitting the perfect-touch probes");
         let p = touch_probe(&by_box, seed);
         let chance = 1.0 / boxes.len() as f64;
+        let total = boxes.len() * seeds;
         out += &format!(
-            "perfect-touch probe (linear classifier of the box on the grip's 6-DoF deflection over the push, 5-fold; chance {chance:.3}):\n  touch alone          {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n  touch given the push {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n",
-            p.touch[0], p.touch[1], p.touch[2], p.given_push[0], p.given_push[1], p.given_push[2]
+            "perfect-touch probe (classifier of the box on the grip's 6-DoF deflection over one push, 5-fold, each push's boxes in one fold; chance {chance:.3}):\n\
+             \x20 linear, touch alone               {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n\
+             \x20 linear, touch given the push      {:.3} (labels shuffled: mean {:.3}, p95 {:.3})\n\
+             \x20 MLP, touch and the push           {:.3} (labels shuffled: mean {:.3}, p95 {:.3}; the push alone {:.3})\n\
+             \x20 MLP, pushes that moved the box    {:.3} (labels shuffled: mean {:.3}, p95 {:.3}; the push alone {:.3}; {} of {total} pushes moved it >= {MOVED_MM} mm)\n",
+            p.touch[0], p.touch[1], p.touch[2], p.given_push[0], p.given_push[1], p.given_push[2],
+            p.mlp[0], p.mlp[1], p.mlp[2], p.mlp[3], p.mlp_moved[0], p.mlp_moved[1], p.mlp_moved[2], p.mlp_moved[3], p.moved
         );
     }
     Ok(out)

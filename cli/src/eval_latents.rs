@@ -167,12 +167,18 @@ pub fn cv_accuracy(x: &[Vec<f64>], y: &[usize], classes: usize, folds: &[usize],
 /// features with the labels shuffled (`shuffles` seeded permutations). Returns the mean and the
 /// 95th percentile of the shuffled accuracies.
 pub fn shuffled_chance(x: &[Vec<f64>], y: &[usize], classes: usize, k: usize, ridge: f64, shuffles: usize, seed: u64) -> (f64, f64) {
+    shuffled_chance_of(y, shuffles, seed, |perm| cv_accuracy(x, perm, classes, &stratified_folds(perm, k), ridge))
+}
+
+/// The mean and 95th percentile of `probe`'s accuracy on `shuffles` seeded permutations of the
+/// labels `y` (any probe: [`shuffled_chance`] is this with the LDA).
+pub fn shuffled_chance_of(y: &[usize], shuffles: usize, seed: u64, mut probe: impl FnMut(&[usize]) -> f64) -> (f64, f64) {
     let mut rng = training::Rng::new(training::mix_seed(seed));
     let mut accs: Vec<f64> = (0..shuffles)
         .map(|_| {
             let mut perm = y.to_vec();
             rng.shuffle(&mut perm);
-            cv_accuracy(x, &perm, classes, &stratified_folds(&perm, k), ridge)
+            probe(&perm)
         })
         .collect();
     accs.sort_by(f64::total_cmp);

@@ -18,6 +18,7 @@ mod dynamics_data;
 mod eval_dynamics;
 mod eval_latents;
 mod launch;
+mod mlp_probe;
 mod plot;
 mod sim_tools;
 mod train_dynamics;

@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Vector3};
 
 use crate::episode::{Episode, Sink};
 use crate::scene::{BOX_HALF_EXTENTS, EE_PUSH_HEIGHT_M, ROD_RADIUS_M};
-use crate::world::EeTarget;
+use crate::world::{ControllerConfig, EeTarget};
 
 /// A straight push of the box.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,23 +43,40 @@ impl Push {
     }
 }
 
-/// Drives the end effector through `waypoints`, each until it is within 1 mm (or `max_steps`
-/// physics steps have passed). Returns the number of steps taken.
-pub fn run_waypoints<S: Sink>(episode: &mut Episode, waypoints: &[EeTarget], max_steps: u64, sink: &mut S) -> u64 {
-    waypoints.iter().map(|w| drive_to(episode, *w, max_steps, sink, |_| {})).sum()
+/// Drives the end effector through `waypoints`, each until it is within 1 mm and 0.01 rad of it
+/// (see [`drive_to`] for `slack_steps`). Returns the number of steps taken.
+pub fn run_waypoints<S: Sink>(episode: &mut Episode, waypoints: &[EeTarget], slack_steps: u64, sink: &mut S) -> u64 {
+    waypoints.iter().map(|w| drive_to(episode, *w, slack_steps, sink, |_| {})).sum()
 }
 
-/// Drives the end effector to one waypoint, until it is within 1 mm (or `max_steps` physics
-/// steps have passed), calling `each_step` after every physics step. Returns the steps taken.
-pub fn drive_to<S: Sink>(episode: &mut Episode, waypoint: EeTarget, max_steps: u64, sink: &mut S, mut each_step: impl FnMut(&Episode)) -> u64 {
+/// Physics steps the simulated controller needs to bring the end effector from `from` (position,
+/// yaw) to `to` at its speed limits: position and yaw move together, so the slower of the two.
+pub fn steps_to_reach(controller: &ControllerConfig, dt_s: f32, from: (Vector3<f32>, f32), to: &EeTarget) -> u64 {
+    let distance = (to.position - from.0).norm();
+    let turn = crate::world::wrap_angle(to.yaw_rad - from.1).abs();
+    let seconds = (distance / controller.max_speed_m_s).max(turn / controller.max_yaw_rate_rad_s);
+    (seconds / dt_s).ceil() as u64
+}
+
+/// Drives the end effector to one waypoint, until it is within 1 mm and 0.01 rad of it, calling
+/// `each_step` after every physics step. Returns the steps taken. It gives up after the steps the
+/// controller needs at its speed limits ([`steps_to_reach`]) plus `slack_steps`. (The yaw turns
+/// at most 0.5 rad/s and the position at most 5 cm/s. A waypoint reached in position only could
+/// leave the gripper turning through the push that followed; a fixed budget cut long transits
+/// short, so the next waypoint's descent began early and dragged the rod onto the box, where it
+/// slid up in the grip for the rest of the episode.)
+pub fn drive_to<S: Sink>(episode: &mut Episode, waypoint: EeTarget, slack_steps: u64, sink: &mut S, mut each_step: impl FnMut(&Episode)) -> u64 {
     episode.command(waypoint);
     let target = episode.world().target();
+    let world = episode.world();
+    let budget = steps_to_reach(&episode.config().world.controller, world.dt_s(), (world.ee_pose().translation.vector, world.ee_yaw()), &target) + slack_steps;
     let mut steps = 0;
-    for _ in 0..max_steps {
+    for _ in 0..budget {
         episode.step(sink);
         steps += 1;
         each_step(episode);
-        if (episode.world().ee_pose().translation.vector - target.position).norm() < 1e-3 {
+        let yaw_left = crate::world::wrap_angle(episode.world().ee_yaw() - target.yaw_rad).abs();
+        if (episode.world().ee_pose().translation.vector - target.position).norm() < 1e-3 && yaw_left < 0.01 {
             break;
         }
     }
@@ -101,5 +118,36 @@ impl PackingPush {
         let up = Vector3::new(0.0, 0.0, 0.06);
         let at = |p: Vector3<f32>| EeTarget { position: p, yaw_rad: 0.0 };
         vec![at(start + up), at(start), at(end), at(start), at(start + up)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::EpisodeConfig;
+    use crate::scene::BoxConfig;
+
+    struct Nothing;
+    impl Sink for Nothing {
+        fn emit<M: msgs::RosMessage>(&mut self, _: &msgs::topics::Topic<M>, _: msgs::builtin_interfaces::Time, _: M) {}
+    }
+
+    #[test]
+    fn a_waypoint_is_reached_in_position_and_yaw_however_far_it_is() {
+        let c = ControllerConfig::default();
+        // 40 cm at 5 cm/s is 8 s, 1920 steps at 240 Hz; turning 1 rad at 0.5 rad/s takes 2 s.
+        let to = EeTarget { position: Vector3::new(0.4, 0.0, 0.0), yaw_rad: 1.0 };
+        assert_eq!(steps_to_reach(&c, 1.0 / 240.0, (Vector3::zeros(), 0.0), &to), 1920);
+        let turn = EeTarget { position: Vector3::new(0.01, 0.0, 0.0), yaw_rad: -1.0 };
+        assert_eq!(steps_to_reach(&c, 1.0 / 240.0, (Vector3::zeros(), 0.0), &turn), 480);
+        // Across the box, high above it, and turning: more than the 1200 steps of slack a fixed
+        // budget gave, which stopped short and started the next waypoint early.
+        let mut ep = Episode::new(EpisodeConfig::box_pushing(BoxConfig::Box3, 3));
+        let start = ep.world().ee_pose().translation.vector;
+        let far = EeTarget { position: Vector3::new(1.0 - start.x, -start.y, 0.2), yaw_rad: 2.5 };
+        let steps = drive_to(&mut ep, far, 100, &mut Nothing, |_| {});
+        assert!(steps > 1200, "{steps}");
+        assert!((ep.world().ee_pose().translation.vector - ep.world().target().position).norm() < 1e-3);
+        assert!(crate::world::wrap_angle(ep.world().ee_yaw() - 2.5).abs() < 0.01, "yaw {}", ep.world().ee_yaw());
     }
 }

@@ -665,6 +665,55 @@ mod tests {
         assert!((w.grip_force_ee().norm() - 4.0).abs() < 1e-3);
     }
 
+    /// Pushes the box (at rest at the origin of the table, yaw 0) 4 cm past contact along +y,
+    /// square to its long face, `offset_m` along x off its centre line; returns the force the box
+    /// presses back on the rod with over the push's second half, in the push's frame: against
+    /// the push, and sideways (+x), each averaged (N).
+    fn square_push(box_config: BoxConfig, offset_m: f32) -> (f64, f64) {
+        let yaw = std::f32::consts::FRAC_PI_2;
+        let start = Vector3::new(0.5 + offset_m, -(BOX_HALF_EXTENTS[1] + ROD_RADIUS_M + 0.01), EE_PUSH_HEIGHT_M);
+        let mut w = World::box_pushing(WorldConfig::default(), box_config, [0.5, 0.0, 0.0], EeTarget { position: start, yaw_rad: yaw });
+        for _ in 0..100 {
+            w.step();
+        }
+        w.command(EeTarget { position: start + Vector3::new(0.0, 0.05, 0.0), yaw_rad: yaw });
+        let (mut against, mut sideways) = (0.0f64, 0.0f64);
+        // At 5 cm/s the 5 cm take 240 steps: 1 cm of run-up, then the push.
+        for k in 0..240 {
+            w.step();
+            if k >= 140 {
+                let f = w.ee_pose().rotation * w.grip_force_ee();
+                against += f.y as f64 / 100.0;
+                sideways -= f.x as f64 / 100.0;
+            }
+        }
+        (against, sideways)
+    }
+
+    #[test]
+    fn the_rod_feels_the_mass_layout_as_a_sideways_force_when_pushing_off_centre() {
+        // Boxes 1 (two corner weights), 2 (one centre weight) and 4 (loose contents spread out)
+        // weigh the same, and pushed square at the centre line they press back alike (measured:
+        // 1.22, 1.22, 1.28 N). Pushed 3 cm off it, box 2 turns under the rod (its friction sits
+        // near its centre), the face drags the rod sideways, and the bubbles feel it: 0.55 N
+        // sideways, against box 1's 0.16-0.24 (its corner weights resist turning) and box 4's
+        // 0.36-0.39, while the push is as hard within 10%. Box 1's weights sit at the +x+y and
+        // -x-y corners, so which side of the centre line it is pushed on matters too.
+        let centre: Vec<(f64, f64)> = [BoxConfig::Box1, BoxConfig::Box2, BoxConfig::Box4].map(|b| square_push(b, 0.0)).to_vec();
+        for (against, sideways) in &centre {
+            assert!((against - centre[0].0).abs() < 0.1 * centre[0].0 && sideways.abs() < 0.05, "{centre:?}");
+        }
+        for offset in [-0.03, 0.03] {
+            let [corners, middle, loose] = [BoxConfig::Box1, BoxConfig::Box2, BoxConfig::Box4].map(|b| square_push(b, offset));
+            let side = |f: (f64, f64)| f.1 * offset.signum() as f64;
+            assert!(side(middle) > 0.4 && side(middle) > 2.0 * side(corners) && side(middle) > 1.3 * side(loose), "{offset}: {corners:?} {middle:?} {loose:?}");
+            // How hard the push is hardly says which: within 15% of each other.
+            assert!((middle.0 - corners.0).abs() < 0.15 * middle.0 && (middle.0 - loose.0).abs() < 0.15 * middle.0, "{offset}: {corners:?} {middle:?} {loose:?}");
+        }
+        let (near, far) = (square_push(BoxConfig::Box1, -0.03), square_push(BoxConfig::Box1, 0.03));
+        assert!(near.1.abs() > 1.3 * far.1.abs(), "box 1 is not mirror-symmetric: {near:?} {far:?}");
+    }
+
     #[test]
     fn franka_orientation_round_trips_and_rejects_tilt() {
         for yaw in [-3.0f32, -0.5, 0.0, 1.2, 3.1] {
