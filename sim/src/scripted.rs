@@ -140,8 +140,8 @@ mod tests {
         assert_eq!(steps_to_reach(&c, 1.0 / 240.0, (Vector3::zeros(), 0.0), &to), 1920);
         let turn = EeTarget { position: Vector3::new(0.01, 0.0, 0.0), yaw_rad: -1.0 };
         assert_eq!(steps_to_reach(&c, 1.0 / 240.0, (Vector3::zeros(), 0.0), &turn), 480);
-        // Across the box, high above it, and turning: more than the 1200 steps of slack a fixed
-        // budget gave, which stopped short and started the next waypoint early.
+        // Across the box, high above it, and turning: more than the fixed 1200 steps a waypoint
+        // was given before, which stopped short and started the next waypoint early.
         let mut ep = Episode::new(EpisodeConfig::box_pushing(BoxConfig::Box3, 3));
         let start = ep.world().ee_pose().translation.vector;
         let far = EeTarget { position: Vector3::new(1.0 - start.x, -start.y, 0.2), yaw_rad: 2.5 };
