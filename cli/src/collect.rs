@@ -195,6 +195,13 @@ pub struct PushResponse {
     pub geometry: [f64; 4],
 }
 
+impl PushResponse {
+    /// How far the box moved over the push, in the table plane (mm).
+    pub fn moved_mm(&self) -> f64 {
+        self.translation_mm[0].hypot(self.translation_mm[1])
+    }
+}
+
 /// The simulated world's settings `robopack sim push-response` may change.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushWorld {
@@ -350,7 +357,7 @@ pub fn touch_probe(by_box: &[Vec<PushResponse>], seed: u64) -> TouchProbe {
         ([acc, mean, p95, mlp.cv_accuracy(&push, &y, classes, &folds, seed)], kept.len())
     };
     let (all, _) = nonlinear(&|_| true);
-    let (moved_probe, moved) = nonlinear(&|r| r.translation_mm[0].hypot(r.translation_mm[1]) >= MOVED_MM);
+    let (moved_probe, moved) = nonlinear(&|r| r.moved_mm() >= MOVED_MM);
     TouchProbe { touch: linear(&plain, TOUCH_PROBE_RIDGE[0]), given_push: linear(&given, TOUCH_PROBE_RIDGE[1]), mlp: all, mlp_moved: moved_probe, moved }
 }
 
@@ -388,7 +395,7 @@ pub fn push_response_table(boxes: &[BoxConfig], seed: u64, seeds: usize, world: 
         out += &format!(
             "{:<8} {:>14.2} {:>12.2} {:>22.2} {:>18.2} {:>14.3} {:>14.3}\n",
             b.name(),
-            mean(&mut runs.iter().map(|r| norm(r.translation_mm))),
+            mean(&mut runs.iter().map(|r| r.moved_mm())),
             mean(&mut runs.iter().map(|r| r.yaw_deg.abs())),
             mean(&mut runs.iter().zip(reference).map(|(r, q)| norm([r.translation_mm[0] - q.translation_mm[0], r.translation_mm[1] - q.translation_mm[1]]))),
             mean(&mut runs.iter().zip(reference).map(|(r, q)| (r.yaw_deg - q.yaw_deg).abs())),
@@ -459,7 +466,7 @@ mod tests {
         let world = PushWorld::default();
         let pairs: Vec<(PushResponse, PushResponse)> = (7000..7030)
             .map(|seed| (push_response(BoxConfig::Box2, seed, world), seed))
-            .filter(|(heavy, _)| heavy.translation_mm[0].hypot(heavy.translation_mm[1]) > 2.0)
+            .filter(|(heavy, _)| heavy.moved_mm() > 2.0)
             .take(12)
             .map(|(heavy, seed)| (heavy, push_response(BoxConfig::Box3, seed, world)))
             .collect();
