@@ -129,6 +129,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         if oracle {
             label.push_str(" trained with --oracle-physics");
         }
+        if meta.train.burn_in {
+            label.push_str(" trained with --burn-in");
+        }
         // The model as it is, and (with --physics-reset) predicting from xi_0.
         let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };
         let mut per_scenario: Vec<BTreeMap<String, Vec<WindowError>>> = vec![BTreeMap::new(); variants.len()];
@@ -155,6 +158,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
                 let k = errs.len() as f64;
                 WindowError { mse_mm2: errs.iter().map(|e| e.mse_mm2).sum::<f64>() / k, emd_mm: errs.iter().map(|e| e.emd_mm).sum::<f64>() / k, cd_mm: errs.iter().map(|e| e.cd_mm).sum::<f64>() / k }
             };
+            // A checkpoint trained with --burn-in starts each window from the memory the estimator
+            // built along the episode up to it, as in training.
+            let memory = meta.train.burn_in.then(|| training::burn_in(&model, episodes, std::slice::from_ref(w), meta.train.no_tactile, &physics0));
             for (v, &reset) in variants.iter().enumerate() {
                 let scenario_code = match oracle && !reset {
                     true => training::oracle_physics(episodes, std::slice::from_ref(w), &meta.train.oracle_scenarios, meta.layout.objects, meta.dynamics.physics_dim, tch::Device::Cpu),
@@ -162,7 +168,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
                 };
                 let start = scenario_code.as_ref().unwrap_or(&physics0);
                 let given = scenario_code.as_ref().or(reset.then_some(&physics0));
-                let (pred, _) = tch::no_grad(|| training::predict_sequence_with(&model, &batch, args.history, meta.train.no_tactile, start, given));
+                let (pred, _) = tch::no_grad(|| training::predict_sequence_from(&model, &batch, args.history, meta.train.no_tactile, start, given, memory.as_ref()));
                 let pred: Vec<f32> = Vec::try_from(pred.reshape([-1])).map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
                 let mean = score(&|s| pred[(s - 1) * n * 3..s * n * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect());
                 per_scenario[v].entry(ep.scenario.clone()).or_default().push(mean);

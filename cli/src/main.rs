@@ -170,6 +170,13 @@ enum Command {
         /// from the physics vectors. 0: off (the paper's loss).
         #[arg(long, default_value_t = 0.0)]
         touch_loss_weight: f64,
+        /// Not in the paper: before each window, run the estimator (without gradients) along its
+        /// episode from the first step up to the window, and start the window from the physics
+        /// vector and LSTM memory built there instead of xi_0 and a zero state (truncated
+        /// backpropagation through time; the paper's windows start from nothing). eval-dynamics
+        /// does the same for a checkpoint trained so.
+        #[arg(long, conflicts_with = "oracle_physics")]
+        burn_in: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -591,6 +598,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             no_tactile,
             oracle_physics,
             touch_loss_weight,
+            burn_in,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -611,7 +619,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             if !(touch_loss_weight.is_finite() && touch_loss_weight >= 0.0) {
                 return Err(CliError::Usage(format!("--touch-loss-weight must be a finite number >= 0, got {touch_loss_weight}")));
             }
-            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, ..Default::default() };
+            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, burn_in, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
                 bags,

@@ -110,8 +110,8 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let stem = &args.output;
     let (model, mut meta) = if args.resume {
         let (model, mut meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
-        if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m {
-            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off), --no-tactile or push band (--push-band-m / --all-steps) differs from this command's".into()));
+        if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m || meta.train.burn_in != args.train.burn_in {
+            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         meta.train.touch_loss_weight = train_cfg.touch_loss_weight;
         if args.oracle_physics && meta.train.oracle_scenarios != train_cfg.oracle_scenarios {
@@ -153,6 +153,9 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         layout.nodes(),
         if args.train.no_tactile { "; tactile input zeroed (--no-tactile)" } else { "" }
     );
+    if train_cfg.burn_in {
+        eprintln!("[train] --burn-in (not in the paper): each window starts from the estimator's memory after running along its episode up to the window");
+    }
     if train_cfg.touch_loss_weight > 0.0 {
         eprintln!("[train] auxiliary touch prediction (not in the paper): the predictor's touch head, weight {:.1e} m^2 per code unit^2", train_cfg.touch_loss_weight);
     }

@@ -119,6 +119,22 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!((meta["train"]["push_band_m"].as_f64().unwrap() - 0.03).abs() < 1e-6, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0", "-o", &probe_s, "--threads", "1"]);
     assert!(ok, "{stdout}\n{stderr}");
+    // --burn-in (not in the paper) is recorded in the checkpoint, and eval-dynamics starts the
+    // windows of a checkpoint trained so the same way; resuming one trained without it with it
+    // is refused, and it does not go with --oracle-physics.
+    let burn = dir.join("bp_burn").display().to_string();
+    let burn_args = ["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1", "--burn-in"];
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "1", "-o", &burn]].concat());
+    assert!(ok && stderr.contains("--burn-in (not in the paper)"), "{stdout}\n{stderr}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&burn).with_extension("json")).unwrap()).unwrap();
+    assert_eq!(meta["train"]["burn_in"], true, "{meta}");
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &burn, &pp, "--bags", &probe_bags, "--ground-truth", "--threads", "1"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("bp_burn (RoboPack) trained with --burn-in |") && stdout.contains("bp_pp (RoboPack) |"), "{stdout}");
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "2", "--resume", "-o", &pp]].concat());
+    assert!(!ok && stderr.contains("--burn-in"), "{stdout}\n{stderr}");
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "1", "--oracle-physics", "-o", &burn]].concat());
+    assert!(!ok && stderr.contains("--oracle-physics"), "{stdout}\n{stderr}");
     // Resuming with another step selection than the checkpoint's is refused.
     let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "4", "--resume", "--threads", "1", "-o", &stem_s]);
     assert!(!ok && stderr.contains("push band"), "{stdout}\n{stderr}");

@@ -8,6 +8,9 @@
 //! The history length is drawn per sequence ([`predict_sequence_per_k`]). Adam is
 //! [`crate::adam::Adam`], whose moments are saved beside the latest checkpoint
 //! (`STEM.last.adam.safetensors`), so a resumed run continues the same optimisation.
+//!
+//! With [`TrainConfig::burn_in`] (not in the paper) each window starts from the memory the
+//! estimator built along its episode up to the window ([`burn_in`]) instead of from nothing.
 
 use std::path::{Path, PathBuf};
 
@@ -16,7 +19,7 @@ use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 use crate::adam::Adam;
-use crate::data::{windows, EpisodeData, SequenceBatch, Window};
+use crate::data::{windows, EpisodeData, SequenceBatch, StepData, Window};
 use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, EstimatorState, Predictor, SceneLayout, TouchStep};
 use crate::ModelError;
 
@@ -53,11 +56,19 @@ pub struct TrainConfig {
     /// `no_tactile` the codes it predicts are zeroed too. 0 (and what checkpoints written before
     /// this option read as): off. The validation loss stays the position MSE alone.
     pub touch_loss_weight: f64,
+    /// Not in the paper (`robopack train --burn-in`): before each window, the estimator runs
+    /// without gradients along the window's episode from its first step up to the window's
+    /// start ([`burn_in`]), and the window starts from the physics vector and LSTM memory built
+    /// there instead of `xi_0` and a zero state (truncated backpropagation through time). The
+    /// paper's windows start from nothing, so the memory never holds more than 24 steps of touch
+    /// in training, while at deployment (and in `eval-latents`) it runs along the whole episode.
+    /// `false` (and what checkpoints written before this option read as): the paper's windows.
+    pub burn_in: bool,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0 }
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0, burn_in: false }
     }
 }
 
@@ -140,8 +151,7 @@ pub fn predict_sequence(model: &Dynamics, batch: &SequenceBatch, k: usize, no_ta
 /// vectors when `Some` (the estimated particles are kept): with `physics0` it measures what the
 /// estimated physics is worth to the prediction.
 pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor, physics: Option<&Tensor>) -> (Tensor, Tensor) {
-    let b = batch.objects.size()[0] as usize;
-    predict_sequence_per_k(model, batch, &vec![k; b], no_tactile, physics0, physics)
+    predict_sequence_from(model, batch, k, no_tactile, physics0, physics, None)
 }
 
 /// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch with a history
@@ -152,8 +162,67 @@ pub fn predict_sequence_with(model: &Dynamics, batch: &SequenceBatch, k: usize, 
 /// `Some`, replaces the estimated physics for the predictor (see [`predict_sequence_with`]).
 /// Returns the predictions and the physics vectors the predictor was given (or would have been).
 pub fn predict_sequence_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>) -> (Tensor, Tensor) {
-    let run = run_sequence(model, batch, ks, no_tactile, physics0, given, false);
+    let run = run_sequence(model, batch, ks, no_tactile, physics0, given, false, None);
     (run.objects, run.physics)
+}
+
+/// [`predict_sequence_with`], the estimator starting from `memory` (see [`burn_in`]) when `Some`
+/// instead of `physics0` and a zero LSTM state.
+pub fn predict_sequence_from(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, memory: Option<&Memory>) -> (Tensor, Tensor) {
+    let b = batch.objects.size()[0] as usize;
+    let run = run_sequence(model, batch, &vec![k; b], no_tactile, physics0, given, false, memory);
+    (run.objects, run.physics)
+}
+
+/// The estimator's memory at the start of windows: physics vectors `[B, O, D]` and the LSTM
+/// state (rows `i*O .. i*O + O` for window `i`).
+#[derive(Debug)]
+pub struct Memory {
+    pub physics: Tensor,
+    pub lstm: nn::LSTMState,
+}
+
+/// The memory each window starts from with [`TrainConfig::burn_in`]: from `physics0` `[B, O, D]`
+/// and a zero LSTM state at its episode's first step, the estimator runs without gradients along
+/// the episode's steps up to the window's start, on its own estimates of the particles from the
+/// first step's observation (as `eval-latents` runs it along an episode), with the touch zeroed
+/// when `no_tactile`. The windows go as one batch: at each step, those not yet at their start as
+/// a sub-batch. A window at its episode's first step gets `physics0` and a zero state.
+pub fn burn_in(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], no_tactile: bool, physics0: &Tensor) -> Memory {
+    let device = physics0.device();
+    let o = model.layout.objects;
+    let rows_of = |steps: Vec<&StepData>, part: &dyn Fn(&StepData) -> Vec<f32>, width: i64| {
+        let n = steps.len() as i64;
+        let values: Vec<f32> = steps.into_iter().flat_map(part).collect();
+        Tensor::from_slice(&values).view([n, -1, width]).to_device(device)
+    };
+    let objects = |s: &StepData| s.objects.iter().flatten().copied().collect::<Vec<f32>>();
+    let tools = |s: &StepData| s.tools.iter().flatten().copied().collect::<Vec<f32>>();
+    let codes = |s: &StepData| match no_tactile {
+        true => vec![0.0; s.codes.len() * 5],
+        false => s.codes.iter().flatten().copied().collect::<Vec<f32>>(),
+    };
+    tch::no_grad(|| {
+        let first = rows_of(windows.iter().map(|w| &episodes[w.episode].steps[0]).collect(), &objects, 3);
+        let mut state = model.estimator.initial_state(&first, physics0);
+        let last = windows.iter().map(|w| w.start).max().unwrap_or(0);
+        for s in 1..=last {
+            let active: Vec<i64> = (0..windows.len() as i64).filter(|&i| windows[i as usize].start >= s).collect();
+            let at = |t: usize| active.iter().map(|&i| &episodes[windows[i as usize].episode].steps[t]).collect::<Vec<_>>();
+            let idx = Tensor::from_slice(&active).to_device(device);
+            let rows: Vec<i64> = active.iter().flat_map(|&i| (0..o).map(move |j| i * o + j)).collect();
+            let rows = Tensor::from_slice(&rows).to_device(device);
+            let sub = EstimatorState { objects: state.objects.index_select(0, &idx), physics: state.physics.index_select(0, &idx), lstm: nn::LSTMState((state.lstm.h().index_select(1, &rows), state.lstm.c().index_select(1, &rows))) };
+            let (tp, tn, cp, cn) = (rows_of(at(s - 1), &tools, 3), rows_of(at(s), &tools, 3), rows_of(at(s - 1), &codes, 5), rows_of(at(s), &codes, 5));
+            let next = model.estimator.step(&sub, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
+            state = EstimatorState {
+                objects: state.objects.index_copy(0, &idx, &next.objects),
+                physics: state.physics.index_copy(0, &idx, &next.physics),
+                lstm: nn::LSTMState((state.lstm.h().index_copy(1, &rows, &next.lstm.h()), state.lstm.c().index_copy(1, &rows, &next.lstm.c()))),
+            };
+        }
+        Memory { physics: state.physics, lstm: state.lstm }
+    })
 }
 
 /// What [`run_sequence`] returns.
@@ -169,15 +238,21 @@ pub struct SequenceRun {
     pub touch_mse: Option<Tensor>,
 }
 
-/// [`predict_sequence_per_k`], and with `touch` the touch head's error ([`SequenceRun::touch_mse`]).
-pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, touch: bool) -> SequenceRun {
+/// [`predict_sequence_per_k`], and with `touch` the touch head's error ([`SequenceRun::touch_mse`]);
+/// the estimator starts from `memory` when `Some` (see [`burn_in`]; `physics0` then only
+/// matters through `given`).
+#[allow(clippy::too_many_arguments)]
+pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, touch: bool, memory: Option<&Memory>) -> SequenceRun {
     let (b, l) = (batch.objects.size()[0], batch.objects.size()[1] as usize);
     assert_eq!(ks.len() as i64, b, "one history length per sequence");
     let o = model.layout.objects;
     let device = batch.objects.device();
     let codes = if no_tactile { batch.codes.zeros_like() } else { batch.codes.shallow_clone() };
     let start = model.estimator.initial_state(&batch.objects.select(1, 0), physics0);
-    let (mut objects, mut physics, mut h, mut c) = (start.objects, start.physics, start.lstm.h(), start.lstm.c());
+    let (mut objects, mut physics, mut h, mut c) = match memory {
+        Some(m) => (start.objects, m.physics.shallow_clone(), m.lstm.h(), m.lstm.c()),
+        None => (start.objects, start.physics, start.lstm.h(), start.lstm.c()),
+    };
     let mut out = Vec::with_capacity(l - 1);
     let mut touch_sq: Vec<Tensor> = Vec::new();
     let mut touch_n = 0i64;
@@ -226,19 +301,20 @@ pub fn sequence_loss(model: &Dynamics, batch: &SequenceBatch, k: usize, no_tacti
 
 /// [`sequence_loss`] with a history length per sequence (what training draws).
 pub fn sequence_loss_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor) -> Tensor {
-    sequence_loss_given(model, batch, ks, no_tactile, physics0, None)
+    sequence_loss_given(model, batch, ks, no_tactile, physics0, None, None)
 }
 
 /// [`sequence_loss_per_k`]; with `oracle` (see [`oracle_physics`]) the estimator starts from it
 /// and the predictor is given it in place of the estimated physics.
-fn sequence_loss_given(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>) -> Tensor {
-    sequence_losses(model, batch, ks, no_tactile, physics0, oracle, false).0
+fn sequence_loss_given(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, memory: Option<&Memory>) -> Tensor {
+    sequence_losses(model, batch, ks, no_tactile, physics0, oracle, false, memory).0
 }
 
 /// The position MSE (m^2) of [`sequence_loss_given`] and, with `touch`, the touch head's error
 /// ([`SequenceRun::touch_mse`]).
-fn sequence_losses(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, touch: bool) -> (Tensor, Option<Tensor>) {
-    let run = run_sequence(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle, touch);
+#[allow(clippy::too_many_arguments)]
+fn sequence_losses(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, touch: bool, memory: Option<&Memory>) -> (Tensor, Option<Tensor>) {
+    let run = run_sequence(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle, touch, memory);
     let l = batch.objects.size()[1];
     (run.objects.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean), run.touch_mse)
 }
@@ -343,7 +419,8 @@ pub fn validation_loss(model: &Dynamics, episodes: &[EpisodeData], windows: &[Wi
             let batch = SequenceBatch::new(episodes, std::slice::from_ref(w), cfg.sequence_len, device);
             let physics0 = sample_physics0(1, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, 1_000_003 + i as u64, device);
             let oracle = oracle_physics(episodes, std::slice::from_ref(w), &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
-            total += sequence_loss_given(model, &batch, &[i % cfg.sequence_len], cfg.no_tactile, &physics0, oracle.as_ref()).double_value(&[]);
+            let memory = cfg.burn_in.then(|| burn_in(model, episodes, std::slice::from_ref(w), cfg.no_tactile, &physics0));
+            total += sequence_loss_given(model, &batch, &[i % cfg.sequence_len], cfg.no_tactile, &physics0, oracle.as_ref(), memory.as_ref()).double_value(&[]);
         }
     });
     total / windows.len() as f64 * 1e6
@@ -387,7 +464,8 @@ pub fn train_epoch(
         let ks: Vec<usize> = chunk.iter().map(|_| rng.below(cfg.sequence_len)).collect();
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
         let oracle = oracle_physics(episodes, chunk, &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
-        let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch);
+        let memory = cfg.burn_in.then(|| burn_in(model, episodes, chunk, cfg.no_tactile, &physics0));
+        let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch, memory.as_ref());
         total += position.double_value(&[]) * 1e6;
         let loss = match touch_mse {
             Some(t) => {
@@ -432,7 +510,6 @@ pub fn mean(t: &Tensor) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::StepData;
 
     /// A box of 20 particles in a row, pushed by two tools that move 5 mm a step along x.
     fn episode(steps: usize) -> EpisodeData {
@@ -479,6 +556,55 @@ mod tests {
         let (other, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0, None));
         let by_sequence: Vec<f64> = (0..3).map(|i| (other.get(i) - together.get(i)).abs().max().double_value(&[])).collect();
         assert!(by_sequence[1] > 1e-4 && by_sequence[0] < 1e-6 && by_sequence[2] < 1e-6, "{by_sequence:?}");
+    }
+
+    #[test]
+    fn a_burned_in_window_starts_from_the_estimator_run_along_its_episode_so_far() {
+        let _rng = crate::seeded_torch(23);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let eps = [episode(12), episode(9)];
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        tch::no_grad(|| {
+            for mut v in model.vs.trainable_variables() {
+                let r = v.randn_like() * 0.3;
+                v.copy_(&r);
+            }
+        });
+        let windows = [Window { episode: 0, start: 5 }, Window { episode: 1, start: 0 }, Window { episode: 0, start: 3 }];
+        let physics0 = sample_physics0(3, 1, 16, 0.1, 8, Device::Cpu);
+        let memory = burn_in(&model, &eps, &windows, false, &physics0);
+        assert_eq!(memory.physics.size(), [3, 1, 16]);
+        let rows = |v: Vec<f32>, width: i64| Tensor::from_slice(&v).view([1, -1, width]);
+        let diff = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
+        for (i, w) in windows.iter().enumerate() {
+            // By hand, one window at a time: the estimator along the episode from step 0.
+            let ep = &eps[w.episode];
+            let at = |t: usize| &ep.steps[t];
+            let mut state = model.estimator.initial_state(&rows(at(0).objects.iter().flatten().copied().collect(), 3), &physics0.narrow(0, i as i64, 1));
+            for s in 1..=w.start {
+                let (tp, tn) = (rows(at(s - 1).tools.iter().flatten().copied().collect(), 3), rows(at(s).tools.iter().flatten().copied().collect(), 3));
+                let (cp, cn) = (rows(at(s - 1).codes.iter().flatten().copied().collect(), 5), rows(at(s).codes.iter().flatten().copied().collect(), 5));
+                state = tch::no_grad(|| model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn }));
+            }
+            let i = i as i64;
+            let (dp, dh, dc) = (diff(&memory.physics.narrow(0, i, 1), &state.physics), diff(&memory.lstm.h().narrow(1, i, 1), &state.lstm.h()), diff(&memory.lstm.c().narrow(1, i, 1), &state.lstm.c()));
+            assert!(dp < 1e-5 && dh < 1e-5 && dc < 1e-5, "window {i}: physics {dp}, h {dh}, c {dc} from the estimator run by hand");
+        }
+        // The window at its episode's first step starts from xi_0 and a zero state; the others do not.
+        assert_eq!(diff(&memory.physics.narrow(0, 1, 1), &physics0.narrow(0, 1, 1)), 0.0);
+        assert_eq!(memory.lstm.h().narrow(1, 1, 1).abs().max().double_value(&[]), 0.0);
+        let moved = diff(&memory.physics.narrow(0, 0, 1), &physics0.narrow(0, 0, 1));
+        assert!(moved > 1e-3, "five steps of burn-in moved xi by {moved}");
+        // Without touch, the burn-in reaches another memory.
+        let blind = burn_in(&model, &eps, &windows, true, &physics0);
+        assert!(diff(&blind.physics.narrow(0, 0, 1), &memory.physics.narrow(0, 0, 1)) > 1e-4);
+        // A window predicted from the start (k = 0) is predicted with the burned-in physics.
+        let batch = SequenceBatch::new(&eps, &windows, 4, Device::Cpu);
+        let (from, _) = tch::no_grad(|| predict_sequence_from(&model, &batch, 0, false, &physics0, None, Some(&memory)));
+        let (given, _) = tch::no_grad(|| predict_sequence_with(&model, &batch, 0, false, &physics0, Some(&memory.physics)));
+        let (fresh, _) = tch::no_grad(|| predict_sequence_with(&model, &batch, 0, false, &physics0, None));
+        assert!(diff(&from, &given) < 1e-6, "k = 0 predicts with the memory's physics");
+        assert!(diff(&from.narrow(0, 0, 1), &fresh.narrow(0, 0, 1)) > 1e-5, "the memory changed the prediction");
     }
 
     #[test]
@@ -549,20 +675,20 @@ mod tests {
         let ks = [0usize, 4];
 
         // The head changes no predicted particle, and is scored only when asked.
-        let run = tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, true));
+        let run = tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, true, None));
         let (without, _) = tch::no_grad(|| predict_sequence_per_k(&plain, &batch, &ks, false, &physics0, None));
         assert!(run.objects.allclose(&without, 1e-6, 1e-7, false), "the touch head moved the particles");
-        assert!(tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, false)).touch_mse.is_none());
-        assert!(tch::no_grad(|| run_sequence(&plain, &batch, &ks, false, &physics0, None, true)).touch_mse.is_none());
+        assert!(tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, false, None)).touch_mse.is_none());
+        assert!(tch::no_grad(|| run_sequence(&plain, &batch, &ks, false, &physics0, None, true, None)).touch_mse.is_none());
         // All history (k = L-1): the predictor takes no step, nothing to score.
-        assert!(tch::no_grad(|| run_sequence(&model, &batch, &[9, 9], false, &physics0, None, true)).touch_mse.is_none());
+        assert!(tch::no_grad(|| run_sequence(&model, &batch, &[9, 9], false, &physics0, None, true, None)).touch_mse.is_none());
 
         // By hand for k = 0 (every step the predictor's): the mean over steps 1..L, tool nodes and
         // code components of (predicted - recorded)^2, the recorded codes zeroed without touch.
         for no_tactile in [false, true] {
             let one = SequenceBatch::new(&eps, &windows[..1], 10, Device::Cpu);
             let p0 = physics0.narrow(0, 0, 1);
-            let got = tch::no_grad(|| run_sequence(&model, &one, &[0], no_tactile, &p0, None, true)).touch_mse.unwrap().double_value(&[]);
+            let got = tch::no_grad(|| run_sequence(&model, &one, &[0], no_tactile, &p0, None, true, None)).touch_mse.unwrap().double_value(&[]);
             let (mut objects, mut sq, mut n) = (one.objects.select(1, 0), 0.0, 0i64);
             tch::no_grad(|| {
                 for s in 1..10 {
@@ -582,7 +708,7 @@ mod tests {
         // The predictor sees no touch: the error's gradient reaches the estimator's physics LSTM
         // through the physics vectors the predictor is given (sequence 1 has 4 history steps;
         // sequence 0 none, so its physics is xi_0, a constant).
-        let run = run_sequence(&model, &batch, &ks, false, &physics0, None, true);
+        let run = run_sequence(&model, &batch, &ks, false, &physics0, None, true, None);
         run.touch_mse.as_ref().unwrap().backward();
         let vars = model.vs.variables();
         let grad = |name: &str| vars[name].grad().abs().sum(Kind::Double).double_value(&[]);
