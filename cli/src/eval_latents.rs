@@ -37,7 +37,14 @@ pub struct LatentArgs {
     pub every: usize,
     pub scatter_at: Vec<usize>,
     pub threads: i32,
+    /// Also fit the nonlinear probe ([`crate::mlp_probe::MlpProbe`]) on `xi_t`, beside its own
+    /// shuffled-label chance ([`MLP_SHUFFLES`] shuffles): a diagnostic of whether the physics
+    /// vector carries the box in a form a linear probe misses.
+    pub mlp: bool,
 }
+
+/// Label shuffles per step for the MLP probe's chance level (each costs a full cross-validation).
+pub const MLP_SHUFFLES: usize = 10;
 
 /// The probe at one step of the episodes.
 pub struct ProbeRow {
@@ -66,6 +73,11 @@ pub struct ProbeRow {
     /// Mean and 95th percentile of the probe on `xi_t` with shuffled labels.
     pub shuffled_mean: f64,
     pub shuffled_p95: f64,
+    /// With [`LatentArgs::mlp`]: the MLP probe's cross-validated accuracy on `xi_t` and the 95th
+    /// percentile of its accuracy with shuffled labels (of [`MLP_SHUFFLES`] shuffles: their
+    /// largest); NaN without.
+    pub accuracy_mlp: f64,
+    pub mlp_shuffled_p95: f64,
     /// Mean over episodes of `|xi_t - xi_0|` and of `|xi_t|`.
     pub change_norm: f64,
     pub norm: f64,
@@ -403,6 +415,11 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         // The reference probes at step 0 would see constant features (no change yet, a zero LSTM
         // state, no touch): chance by construction, reported as the shuffled mean.
         let probe = |features: &[Vec<f64>]| if t == 0 { shuffled_mean } else { cv_accuracy(features, &labels, classes.len(), &fold_of, RIDGE) };
+        let mlp = crate::mlp_probe::MlpProbe::default();
+        let (accuracy_mlp, mlp_shuffled_p95) = match args.mlp {
+            true => (mlp.cv_accuracy(&x, &labels, classes.len(), &fold_of, 5 + t as u64), shuffled_chance_of(&labels, MLP_SHUFFLES, 97 + t as u64, |perm| mlp.cv_accuracy(&x, perm, classes.len(), &stratified_folds(perm, folds), 5 + t as u64)).1),
+            false => (f64::NAN, f64::NAN),
+        };
         rows.push(ProbeRow {
             step: t,
             accuracy: cv_accuracy(&x, &labels, classes.len(), &fold_of, RIDGE),
@@ -414,6 +431,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
             accuracy_change: probe(&change),
             shuffled_mean,
             shuffled_p95,
+            accuracy_mlp,
+            mlp_shuffled_p95,
             change_norm: change.iter().map(|c| norm(c)).sum::<f64>() / change.len() as f64,
             norm: x.iter().map(|c| norm(c)).sum::<f64>() / x.len() as f64,
         });
@@ -435,8 +454,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
-    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm,accuracy_touch_per_tool,accuracy_force\n".to_string())
-        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.4},{:.4}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm, r.accuracy_touch_per_tool, r.accuracy_force)))
+    let text: String = std::iter::once("step,accuracy,accuracy_change,accuracy_memory,accuracy_touch,accuracy_motion,shuffled_mean,shuffled_p95,change_norm,norm,accuracy_touch_per_tool,accuracy_force,accuracy_mlp,mlp_shuffled_p95\n".to_string())
+        .chain(rows.iter().map(|r| format!("{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.4},{:.4},{:.4},{:.4}\n", r.step, r.accuracy, r.accuracy_change, r.accuracy_memory, r.accuracy_touch, r.accuracy_motion, r.shuffled_mean, r.shuffled_p95, r.change_norm, r.norm, r.accuracy_touch_per_tool, r.accuracy_force, r.accuracy_mlp, r.mlp_shuffled_p95)))
         .collect();
     std::fs::write(&csv, text).map_err(|e| CliError::Usage(format!("{}: {e}", csv.display())))?;
     files.push(csv);

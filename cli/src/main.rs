@@ -272,6 +272,11 @@ enum Command {
         scatter_at: Vec<usize>,
         #[arg(long, default_value_t = 2)]
         threads: i32,
+        /// Also fit a small MLP classifier on xi_t (cross-validated, beside its own chance with
+        /// shuffled labels): a diagnostic of whether the physics vector carries the box in a form
+        /// the linear probe misses. Adds a few seconds per probed step.
+        #[arg(long)]
+        mlp_probe: bool,
     },
     /// Run the point_tracker's core over a recorded bag: a copy of it with /robopack/particles.
     Track {
@@ -655,17 +660,19 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads } => {
+        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads, mlp_probe } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads })?;
+            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads, mlp: mlp_probe })?;
             println!(
                 "linear probe of the physics latents over {} episodes, classes {:?}, {}-fold cross-validation (largest class {:.2}):",
                 r.episodes, r.classes, r.folds, r.majority
             );
-            println!("  step  accuracy(xi)  accuracy(xi-xi0)  accuracy(LSTM h)  accuracy(touch stats)  accuracy(per bubble)  accuracy(bubble force)  accuracy(motion stats)  shuffled mean/p95  |xi-xi0|  |xi|");
+            let mlp_header = if mlp_probe { "  MLP(xi) / shuffled p95" } else { "" };
+            println!("  step  accuracy(xi)  accuracy(xi-xi0)  accuracy(LSTM h)  accuracy(touch stats)  accuracy(per bubble)  accuracy(bubble force)  accuracy(motion stats)  shuffled mean/p95  |xi-xi0|  |xi|{mlp_header}");
             for p in &r.rows {
+                let mlp = if mlp_probe { format!("  {:>12.2} / {:.2}", p.accuracy_mlp, p.mlp_shuffled_p95) } else { String::new() };
                 println!(
-                    "  {:>4}  {:>12.2}  {:>16.2}  {:>15.2}  {:>19.2}  {:>20.2}  {:>22.2}  {:>22.2}  {:>10.2} / {:.2}  {:>8.4}  {:.4}",
+                    "  {:>4}  {:>12.2}  {:>16.2}  {:>15.2}  {:>19.2}  {:>20.2}  {:>22.2}  {:>22.2}  {:>10.2} / {:.2}  {:>8.4}  {:.4}{mlp}",
                     p.step, p.accuracy, p.accuracy_change, p.accuracy_memory, p.accuracy_touch, p.accuracy_touch_per_tool, p.accuracy_force, p.accuracy_motion, p.shuffled_mean, p.shuffled_p95, p.change_norm, p.norm
                 );
             }

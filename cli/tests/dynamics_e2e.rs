@@ -81,7 +81,7 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(ok, "{stdout}\n{stderr}");
     let probe = dir.join("probe");
     let probe_s = probe.display().to_string();
-    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0,10", "-o", &probe_s, "--threads", "1"]);
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0,10", "-o", &probe_s, "--threads", "1", "--mlp-probe"]);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("over 8 episodes") && stdout.contains("2-fold cross-validation"), "{stdout}");
     let csv = std::fs::read_to_string(probe.join("latent_probe_accuracy.csv")).unwrap();
@@ -89,10 +89,12 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [0.0, 5.0, 10.0], "{csv}");
     // Columns: step, accuracy on xi / xi - xi0 / LSTM memory / touch stats / motion stats,
     // shuffled mean, shuffled p95, |xi - xi0|, |xi|, accuracy on per-bubble touch stats, on the
-    // bubbles' raw force readings (collect records them).
+    // bubbles' raw force readings (collect records them), and (--mlp-probe) the MLP probe on xi
+    // and its shuffled p95.
     let share_of_8 = |a: f64| (a * 8.0 - (a * 8.0).round()).abs() < 1e-3;
     for r in &rows {
-        assert_eq!(r.len(), 12, "{csv}");
+        assert_eq!(r.len(), 14, "{csv}");
+        assert!(share_of_8(r[12]) && (0.0..=1.0).contains(&r[12]) && (0.0..=1.0).contains(&r[13]), "{csv}");
         assert!(r[1..8].iter().all(|a| (0.0..=1.0).contains(a)) && (0.0..=1.0).contains(&r[10]) && (0.0..=1.0).contains(&r[11]), "{csv}");
         // The reference probes report the shuffled mean at step 0 (constant features there).
         assert!(share_of_8(r[1]) && share_of_8(r[7]) && (r[0] == 0.0 || (share_of_8(r[5]) && share_of_8(r[10]) && share_of_8(r[11]))), "{csv}");
