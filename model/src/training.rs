@@ -526,19 +526,24 @@ mod tests {
         EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..steps).map(step).collect() }
     }
 
-    #[test]
-    fn a_history_length_per_sequence_equals_each_sequence_predicted_alone() {
-        let _rng = crate::seeded_torch(21);
-        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
-        let eps = [episode(12)];
-        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
-        // Non-zero heads, so the estimator, the physics update and the predictor all move things.
+    /// Every weight drawn from N(0, 0.3^2) (libtorch's generator, seeded by the caller): non-zero
+    /// heads, so the estimator, the physics update and the predictor all move things.
+    fn randomise(model: &Dynamics) {
         tch::no_grad(|| {
             for mut v in model.vs.trainable_variables() {
                 let r = v.randn_like() * 0.3;
                 v.copy_(&r);
             }
         });
+    }
+
+    #[test]
+    fn a_history_length_per_sequence_equals_each_sequence_predicted_alone() {
+        let _rng = crate::seeded_torch(21);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let eps = [episode(12)];
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        randomise(&model);
         let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 1 }, Window { episode: 0, start: 2 }];
         let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
         let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
@@ -564,12 +569,7 @@ mod tests {
         let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
         let eps = [episode(12), episode(9)];
         let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
-        tch::no_grad(|| {
-            for mut v in model.vs.trainable_variables() {
-                let r = v.randn_like() * 0.3;
-                v.copy_(&r);
-            }
-        });
+        randomise(&model);
         let windows = [Window { episode: 0, start: 5 }, Window { episode: 1, start: 0 }, Window { episode: 0, start: 3 }];
         let physics0 = sample_physics0(3, 1, 16, 0.1, 8, Device::Cpu);
         let memory = burn_in(&model, &eps, &windows, false, &physics0);
@@ -625,12 +625,7 @@ mod tests {
         assert_eq!(hot, vec![expect(Some(0)), expect(Some(2)), expect(None)]);
 
         let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
-        tch::no_grad(|| {
-            for mut v in model.vs.trainable_variables() {
-                let r = v.randn_like() * 0.3;
-                v.copy_(&r);
-            }
-        });
+        randomise(&model);
         // The validation loss with the oracle is the loss of predictions given the one-hot codes,
         // window by window (k = i mod L), and differs from the loss with the estimated physics.
         let train = TrainConfig { sequence_len: 10, oracle_scenarios: scenarios.clone(), ..Default::default() };
