@@ -41,6 +41,9 @@ pub struct LatentArgs {
     /// shuffled-label chance ([`MLP_SHUFFLES`] shuffles): a diagnostic of whether the physics
     /// vector carries the box in a form a linear probe misses.
     pub mlp: bool,
+    /// Also write every episode's `xi_t` at every step to `OUTPUT/latents.csv` (episode,
+    /// scenario, step, stamp_ns, then the components), for analyses of one's own.
+    pub write_latents: bool,
 }
 
 /// Label shuffles per step for the MLP probe's chance level (each costs a full cross-validation).
@@ -393,6 +396,19 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     }
     eprintln!();
     std::fs::create_dir_all(&args.output).map_err(|e| CliError::Usage(format!("{}: {e}", args.output.display())))?;
+    let mut files = Vec::new();
+    if args.write_latents {
+        let path = args.output.join("latents.csv");
+        let d = latents.first().and_then(|e| e.first()).map_or(0, |x| x.len());
+        let mut text = format!("episode,scenario,step,stamp_ns{}\n", (0..d).map(|k| format!(",xi_{k}")).collect::<String>());
+        for (ep, xs) in long.iter().zip(&latents) {
+            for (t, x) in xs.iter().enumerate() {
+                text.push_str(&format!("{},{},{t},{}{}\n", ep.name, ep.scenario, ep.steps[t].stamp_ns, x.iter().map(|v| format!(",{v:.6}")).collect::<String>()));
+            }
+        }
+        std::fs::write(&path, text).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
+        files.push(path);
+    }
     let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
     for &y in &labels {
         *counts.entry(y).or_default() += 1;
@@ -439,7 +455,6 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         t += args.every.max(1);
     }
     let chance = rows.iter().map(|r| r.shuffled_mean).sum::<f64>() / rows.len().max(1) as f64;
-    let mut files = Vec::new();
     let curve = args.output.join("latent_probe_accuracy.png");
     let acc: Vec<f64> = rows.iter().map(|r| r.accuracy).collect();
     let acc_change: Vec<f64> = rows.iter().map(|r| r.accuracy_change).collect();

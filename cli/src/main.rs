@@ -277,6 +277,10 @@ enum Command {
         /// the linear probe misses. Adds a few seconds per probed step.
         #[arg(long)]
         mlp_probe: bool,
+        /// Also write every episode's xi_t at every step to OUTPUT/latents.csv (episode,
+        /// scenario, step, stamp_ns, xi_0..).
+        #[arg(long)]
+        write_latents: bool,
     },
     /// Run the point_tracker's core over a recorded bag: a copy of it with /robopack/particles.
     Track {
@@ -660,9 +664,9 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads, mlp_probe } => {
+        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads, mlp_probe, write_latents } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads, mlp: mlp_probe })?;
+            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads, mlp: mlp_probe, write_latents })?;
             println!(
                 "linear probe of the physics latents over {} episodes, classes {:?}, {}-fold cross-validation (largest class {:.2}):",
                 r.episodes, r.classes, r.folds, r.majority

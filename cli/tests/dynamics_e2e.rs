@@ -81,7 +81,7 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(ok, "{stdout}\n{stderr}");
     let probe = dir.join("probe");
     let probe_s = probe.display().to_string();
-    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0,10", "-o", &probe_s, "--threads", "1", "--mlp-probe"]);
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &stem_s, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0,10", "-o", &probe_s, "--threads", "1", "--mlp-probe", "--write-latents"]);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("over 8 episodes") && stdout.contains("2-fold cross-validation"), "{stdout}");
     let csv = std::fs::read_to_string(probe.join("latent_probe_accuracy.csv")).unwrap();
@@ -102,6 +102,12 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     // The physics vector starts at xi_0 (no change) and the estimator moves it.
     assert_eq!(rows[0][8], 0.0, "{csv}");
     assert!(rows[2][8] > 0.0 && rows[0][9] > 0.0, "{csv}");
+    // --write-latents: one row per episode and step 0..=10, 16 components after 4 columns.
+    let latents = std::fs::read_to_string(probe.join("latents.csv")).unwrap();
+    let lines: Vec<&str> = latents.lines().collect();
+    assert!(lines[0].starts_with("episode,scenario,step,stamp_ns,xi_0,") && lines[0].ends_with(",xi_15"), "{}", lines[0]);
+    assert_eq!(lines.len(), 1 + 8 * 11, "{latents}");
+    assert!(lines[1..].iter().all(|l| l.split(',').count() == 20 && l.split(',').nth(1).is_some_and(|s| s.starts_with("box_"))), "{latents}");
     for f in ["latent_probe_accuracy.png", "latent_pca_step000.png", "latent_pca_step010.png"] {
         assert!(Path::new(&probe).join(f).is_file(), "missing {f}");
     }
