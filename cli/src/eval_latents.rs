@@ -421,6 +421,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     let folds = smallest.min(5);
     let fold_of = stratified_folds(&labels, folds);
     let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let mlp = crate::mlp_probe::MlpProbe::default();
     let mut rows = Vec::new();
     let mut t = 0;
     while t <= args.steps {
@@ -431,7 +432,6 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         // The reference probes at step 0 would see constant features (no change yet, a zero LSTM
         // state, no touch): chance by construction, reported as the shuffled mean.
         let probe = |features: &[Vec<f64>]| if t == 0 { shuffled_mean } else { cv_accuracy(features, &labels, classes.len(), &fold_of, RIDGE) };
-        let mlp = crate::mlp_probe::MlpProbe::default();
         let (accuracy_mlp, mlp_shuffled_p95) = match args.mlp {
             true => (mlp.cv_accuracy(&x, &labels, classes.len(), &fold_of, 5 + t as u64), shuffled_chance_of(&labels, MLP_SHUFFLES, 97 + t as u64, |perm| mlp.cv_accuracy(&x, perm, classes.len(), &stratified_folds(perm, folds), 5 + t as u64)).1),
             false => (f64::NAN, f64::NAN),
