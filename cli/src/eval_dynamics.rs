@@ -132,6 +132,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         if meta.train.burn_in {
             label.push_str(" trained with --burn-in");
         }
+        if meta.train.shuffle_physics_by_box {
+            label.push_str(if meta.train.burn_in { " and --shuffle-physics" } else { " trained with --shuffle-physics" });
+        }
         // The model as it is, and (with --physics-reset) predicting from xi_0.
         let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };
         let mut per_scenario: Vec<BTreeMap<String, Vec<WindowError>>> = vec![BTreeMap::new(); variants.len()];

@@ -177,6 +177,13 @@ enum Command {
         /// does the same for a checkpoint trained so.
         #[arg(long, conflicts_with = "oracle_physics")]
         burn_in: bool,
+        /// From the authors' public code (the paper is silent on it): in each training batch,
+        /// the physics vectors the estimator reached are shuffled among the windows of the same
+        /// box type (scenario) before the predictor takes over, so what one episode alone shows
+        /// is worth less to the estimate than what every episode of its box shares. Uses the
+        /// scenario labels in training only; validation and evaluation do not shuffle.
+        #[arg(long, conflicts_with = "oracle_physics")]
+        shuffle_physics: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -608,6 +615,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             oracle_physics,
             touch_loss_weight,
             burn_in,
+            shuffle_physics,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -628,7 +636,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             if !(touch_loss_weight.is_finite() && touch_loss_weight >= 0.0) {
                 return Err(CliError::Usage(format!("--touch-loss-weight must be a finite number >= 0, got {touch_loss_weight}")));
             }
-            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, burn_in, ..Default::default() };
+            let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, burn_in, shuffle_physics_by_box: shuffle_physics, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
                 bags,

@@ -114,6 +114,10 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
             return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         meta.train.touch_loss_weight = train_cfg.touch_loss_weight;
+        if meta.train.shuffle_physics_by_box != train_cfg.shuffle_physics_by_box {
+            eprintln!("[train] the checkpoint was trained {} --shuffle-physics; from here on {}", if meta.train.shuffle_physics_by_box { "with" } else { "without" }, if train_cfg.shuffle_physics_by_box { "the physics vectors are shuffled among windows of the same box" } else { "each window keeps its own physics" });
+        }
+        meta.train.shuffle_physics_by_box = train_cfg.shuffle_physics_by_box;
         if args.oracle_physics && meta.train.oracle_scenarios != train_cfg.oracle_scenarios {
             return Err(CliError::Usage(format!("--resume --oracle-physics: the checkpoint's oracle scenarios [{}] differ from these bags' [{}]", meta.train.oracle_scenarios.join(", "), train_cfg.oracle_scenarios.join(", "))));
         }
@@ -155,6 +159,9 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     );
     if train_cfg.burn_in {
         eprintln!("[train] --burn-in (not in the paper): each window starts from the estimator's memory after running along its episode up to the window");
+    }
+    if train_cfg.shuffle_physics_by_box {
+        eprintln!("[train] --shuffle-physics (the authors' code): in each batch the estimated physics vectors are shuffled among windows of the same box before the predictor takes over");
     }
     if train_cfg.touch_loss_weight > 0.0 {
         eprintln!("[train] auxiliary touch prediction (not in the paper): the predictor's touch head, weight {:.1e} m^2 per code unit^2", train_cfg.touch_loss_weight);

@@ -141,6 +141,14 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(stdout.contains("bp_burn (RoboPack) trained with --burn-in |") && stdout.contains("bp_pp (RoboPack) |"), "{stdout}");
     let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "2", "--resume", "-o", &pp]].concat());
     assert!(!ok && stderr.contains("--burn-in"), "{stdout}\n{stderr}");
+    // --shuffle-physics (the authors' code) may be turned on when resuming: it changes the
+    // loss, not the model. The checkpoint records it and eval-dynamics' label says so.
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "2", "--resume", "--shuffle-physics", "-o", &burn]].concat());
+    assert!(ok && stderr.contains("trained without --shuffle-physics") && stderr.contains("--shuffle-physics (the authors' code)"), "{stdout}\n{stderr}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&burn).with_extension("last.json")).unwrap()).unwrap();
+    assert!(meta["train"]["shuffle_physics_by_box"] == true && meta["epochs"] == 2, "{meta}");
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &format!("{burn}.last"), "--bags", &probe_bags, "--ground-truth", "--threads", "1"]);
+    assert!(ok && stdout.contains("(RoboPack) trained with --burn-in and --shuffle-physics |"), "{stdout}\n{stderr}");
     let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "1", "--oracle-physics", "-o", &burn]].concat());
     assert!(!ok && stderr.contains("--oracle-physics"), "{stdout}\n{stderr}");
     // Resuming with another step selection than the checkpoint's is refused.

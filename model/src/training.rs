@@ -64,11 +64,21 @@ pub struct TrainConfig {
     /// in training, while at deployment (and in `eval-latents`) it runs along the whole episode.
     /// `false` (and what checkpoints written before this option read as): the paper's windows.
     pub burn_in: bool,
+    /// From the authors' public code, where the paper is silent (`robopack train
+    /// --shuffle-physics`): in each training batch, before the predictor takes over, the physics
+    /// vectors are permuted at random among the windows whose episodes have the same scenario
+    /// (box type), so each window may be predicted with the estimate another window of the same
+    /// box reached ([`same_box_partners`], [`run_sequence_with_partners`]). What the estimator
+    /// keeps of one episode alone (the rod's pose in the grip, say) is then worth less than what
+    /// every episode of a box shares. It uses the scenario labels in training only, not the
+    /// physics vector's values; validation and evaluation do not shuffle. `false` (and what
+    /// checkpoints written before this option read as): each window keeps its own estimate.
+    pub shuffle_physics_by_box: bool,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0, burn_in: false }
+        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0, burn_in: false, shuffle_physics_by_box: false }
     }
 }
 
@@ -243,7 +253,19 @@ pub struct SequenceRun {
 /// matters through `given`).
 #[allow(clippy::too_many_arguments)]
 pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, touch: bool, memory: Option<&Memory>) -> SequenceRun {
+    run_sequence_with_partners(model, batch, ks, no_tactile, physics0, given, touch, memory, None)
+}
+
+/// [`run_sequence`]; with `partners` ([`TrainConfig::shuffle_physics_by_box`]) sequence `i` is
+/// predicted with the physics vectors sequence `partners[i]` holds when `i` leaves its history
+/// (after step `ks[i]`), frozen from then on, instead of its own; [`SequenceRun::physics`] is
+/// then what each sequence was (or would have been) given. `given` takes precedence.
+#[allow(clippy::too_many_arguments)]
+pub fn run_sequence_with_partners(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, given: Option<&Tensor>, touch: bool, memory: Option<&Memory>, partners: Option<&[i64]>) -> SequenceRun {
     let (b, l) = (batch.objects.size()[0], batch.objects.size()[1] as usize);
+    if let Some(p) = partners {
+        assert_eq!(p.len() as i64, b, "one partner per sequence");
+    }
     assert_eq!(ks.len() as i64, b, "one history length per sequence");
     let o = model.layout.objects;
     let device = batch.objects.device();
@@ -253,6 +275,8 @@ pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_ta
         Some(m) => (start.objects, m.physics.shallow_clone(), m.lstm.h(), m.lstm.c()),
         None => (start.objects, start.physics, start.lstm.h(), start.lstm.c()),
     };
+    // With partners: the physics each sequence is handed when it leaves its history.
+    let mut handed = physics.shallow_clone();
     let mut out = Vec::with_capacity(l - 1);
     let mut touch_sq: Vec<Tensor> = Vec::new();
     let mut touch_n = 0i64;
@@ -272,9 +296,19 @@ pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_ta
             h = h.index_copy(1, &rows, &next.lstm.h());
             c = c.index_copy(1, &rows, &next.lstm.c());
         }
+        if let Some(p) = partners {
+            // Those whose history ended at the step before take their partner's physics as it
+            // stands now (a partner still in its history has had this step's update too).
+            let leaving: Vec<i64> = pred.iter().copied().filter(|&i| ks[i as usize] + 1 == s).collect();
+            if !leaving.is_empty() {
+                let from: Vec<i64> = leaving.iter().map(|&i| p[i as usize]).collect();
+                handed = handed.index_copy(0, &Tensor::from_slice(&leaving).to_device(device), &physics.index_select(0, &Tensor::from_slice(&from).to_device(device)));
+            }
+        }
         if !pred.is_empty() {
             let idx = Tensor::from_slice(&pred).to_device(device);
-            let for_predictor = given.unwrap_or(&physics).index_select(0, &idx);
+            let own = if partners.is_some() { &handed } else { &physics };
+            let for_predictor = given.unwrap_or(own).index_select(0, &idx);
             let (from, tp, tn) = (objects.index_select(0, &idx), tp.index_select(0, &idx), tn.index_select(0, &idx));
             // The head only where its error is wanted (validation and evaluation skip it).
             let (next, felt) = match touch {
@@ -291,6 +325,15 @@ pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_ta
         out.push(objects.shallow_clone());
     }
     let touch_mse = (touch_n > 0).then(|| Tensor::stack(&touch_sq, 0).sum(Kind::Float) / touch_n as f64);
+    if let Some(p) = partners {
+        // Those that never left their history: what they would have been handed at the end.
+        let stayed: Vec<i64> = (0..b).filter(|&i| ks[i as usize] + 1 >= l).collect();
+        if !stayed.is_empty() {
+            let from: Vec<i64> = stayed.iter().map(|&i| p[i as usize]).collect();
+            handed = handed.index_copy(0, &Tensor::from_slice(&stayed).to_device(device), &physics.index_select(0, &Tensor::from_slice(&from).to_device(device)));
+        }
+        physics = handed;
+    }
     SequenceRun { objects: Tensor::stack(&out, 1), physics: given.map(|g| g.shallow_clone()).unwrap_or(physics), touch_mse }
 }
 
@@ -307,14 +350,14 @@ pub fn sequence_loss_per_k(model: &Dynamics, batch: &SequenceBatch, ks: &[usize]
 /// [`sequence_loss_per_k`]; with `oracle` (see [`oracle_physics`]) the estimator starts from it
 /// and the predictor is given it in place of the estimated physics.
 fn sequence_loss_given(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, memory: Option<&Memory>) -> Tensor {
-    sequence_losses(model, batch, ks, no_tactile, physics0, oracle, false, memory).0
+    sequence_losses(model, batch, ks, no_tactile, physics0, oracle, false, memory, None).0
 }
 
 /// The position MSE (m^2) of [`sequence_loss_given`] and, with `touch`, the touch head's error
 /// ([`SequenceRun::touch_mse`]).
 #[allow(clippy::too_many_arguments)]
-fn sequence_losses(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, touch: bool, memory: Option<&Memory>) -> (Tensor, Option<Tensor>) {
-    let run = run_sequence(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle, touch, memory);
+fn sequence_losses(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_tactile: bool, physics0: &Tensor, oracle: Option<&Tensor>, touch: bool, memory: Option<&Memory>, partners: Option<&[i64]>) -> (Tensor, Option<Tensor>) {
+    let run = run_sequence_with_partners(model, batch, ks, no_tactile, oracle.unwrap_or(physics0), oracle, touch, memory, partners);
     let l = batch.objects.size()[1];
     (run.objects.mse_loss(&batch.objects.narrow(1, 1, l - 1), tch::Reduction::Mean), run.touch_mse)
 }
@@ -337,6 +380,26 @@ pub fn oracle_physics(episodes: &[EpisodeData], windows: &[Window], scenarios: &
         }
     }
     Some(Tensor::from_slice(&v).view([windows.len() as i64, objects, dim]).to_device(device))
+}
+
+/// A random permutation of a batch's windows that moves each only among the windows whose
+/// episodes have its scenario (box type), shuffled with `rng` (see
+/// [`TrainConfig::shuffle_physics_by_box`]): entry `i` is the window whose physics window `i` is
+/// predicted with. A window alone with its scenario in the batch keeps its own.
+pub fn same_box_partners(episodes: &[EpisodeData], windows: &[Window], rng: &mut Rng) -> Vec<i64> {
+    let mut partners: Vec<i64> = (0..windows.len() as i64).collect();
+    let mut scenarios: Vec<&str> = windows.iter().map(|w| episodes[w.episode].scenario.as_str()).collect();
+    scenarios.sort_unstable();
+    scenarios.dedup();
+    for scenario in scenarios {
+        let group: Vec<i64> = (0..windows.len() as i64).filter(|&i| episodes[windows[i as usize].episode].scenario == scenario).collect();
+        let mut shuffled = group.clone();
+        rng.shuffle(&mut shuffled);
+        for (&i, &j) in group.iter().zip(&shuffled) {
+            partners[i as usize] = j;
+        }
+    }
+    partners
 }
 
 /// SplitMix64's finaliser, for seeds that callers number consecutively (one per window or
@@ -465,7 +528,8 @@ pub fn train_epoch(
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
         let oracle = oracle_physics(episodes, chunk, &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
         let memory = cfg.burn_in.then(|| burn_in(model, episodes, chunk, cfg.no_tactile, &physics0));
-        let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch, memory.as_ref());
+        let partners = cfg.shuffle_physics_by_box.then(|| same_box_partners(episodes, chunk, rng));
+        let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch, memory.as_ref(), partners.as_deref());
         total += position.double_value(&[]) * 1e6;
         let loss = match touch_mse {
             Some(t) => {
@@ -561,6 +625,68 @@ mod tests {
         let (other, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &[0, 2, 3], false, &physics0, None));
         let by_sequence: Vec<f64> = (0..3).map(|i| (other.get(i) - together.get(i)).abs().max().double_value(&[])).collect();
         assert!(by_sequence[1] > 1e-4 && by_sequence[0] < 1e-6 && by_sequence[2] < 1e-6, "{by_sequence:?}");
+    }
+
+    #[test]
+    fn same_box_partners_permute_windows_only_among_those_of_the_same_box() {
+        let mut eps: Vec<EpisodeData> = ["box_1", "box_2", "box_1", "box_1", "box_3"].iter().map(|s| EpisodeData { scenario: s.to_string(), ..episode(3) }).collect();
+        eps[4].name = "other".into();
+        let windows: Vec<Window> = (0..eps.len()).map(|episode| Window { episode, start: 0 }).collect();
+        let mut rng = Rng::new(5);
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..200 {
+            let p = same_box_partners(&eps, &windows, &mut rng);
+            let mut sorted = p.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, [0, 1, 2, 3, 4], "{p:?} is not a permutation");
+            for (i, &j) in p.iter().enumerate() {
+                assert_eq!(eps[i].scenario, eps[j as usize].scenario, "window {i} given window {j}'s physics: {p:?}");
+                seen.insert((i, j));
+            }
+        }
+        // Alone with their box, windows 1 and 4 keep their own; each box_1 window meets all three.
+        for i in [0, 2, 3] {
+            for j in [0, 2, 3] {
+                assert!(seen.contains(&(i, j)), "window {i} never given window {j}'s physics");
+            }
+        }
+        assert!(!seen.contains(&(1, 0)) && seen.contains(&(1, 1)) && seen.contains(&(4, 4)));
+        // Seeded: the same draws again.
+        let (mut a, mut b) = (Rng::new(9), Rng::new(9));
+        assert_eq!(same_box_partners(&eps, &windows, &mut a), same_box_partners(&eps, &windows, &mut b));
+    }
+
+    #[test]
+    fn a_shuffled_window_is_predicted_with_its_partners_physics_as_it_stood_when_the_window_left_its_history() {
+        let _rng = crate::seeded_torch(29);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let eps = [episode(12)];
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        randomise(&model);
+        let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 1 }, Window { episode: 0, start: 2 }];
+        let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
+        let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
+        let ks = [2usize, 6, 9];
+        let partners = [1i64, 2, 0];
+        let run = |ks: &[usize], given: Option<&Tensor>, partners: Option<&[i64]>| tch::no_grad(|| run_sequence_with_partners(&model, &batch, ks, false, &physics0, given, false, None, partners));
+        // Identity partners change nothing.
+        let (plain, same) = (run(&ks, None, None), run(&ks, None, Some(&[0, 1, 2])));
+        assert!((&plain.objects - &same.objects).abs().max().double_value(&[]) < 1e-7);
+        assert!((&plain.physics - &same.physics).abs().max().double_value(&[]) < 1e-7);
+        // Window 0 leaves after step 2 and takes window 1's physics after its step 3; window 1
+        // leaves after 6 and takes window 2's after its step 7; window 2 never leaves and ends
+        // with window 0's, frozen after its step 2.
+        let at = run(&[2, 3, 7], None, None).physics;
+        let expected = Tensor::stack(&[at.get(1), at.get(2), at.get(0)], 0);
+        let shuffled = run(&ks, None, Some(&partners));
+        let diff = (&shuffled.physics - &expected).abs().max().double_value(&[]);
+        let apart = (&at.get(1) - &at.get(0)).abs().max().double_value(&[]);
+        assert!(diff < 1e-6 && apart > 1e-4, "handed physics off by {diff}; windows' physics {apart} apart");
+        // And the predictions are those made with that physics given.
+        let given = run(&ks, Some(&expected), None);
+        let diff = (&shuffled.objects - &given.objects).abs().max().double_value(&[]);
+        let changed = (&shuffled.objects - &plain.objects).abs().max().double_value(&[]);
+        assert!(diff < 1e-6 && changed > 1e-5, "predictions off by {diff} m; the shuffle moved them {changed} m");
     }
 
     #[test]
