@@ -11,6 +11,8 @@
 //!
 //! With [`TrainConfig::burn_in`] (not in the paper) each window starts from the memory the
 //! estimator built along its episode up to the window ([`burn_in`]) instead of from nothing.
+//! With [`TrainConfig::shuffle_physics_by_box`] (the authors' public code) the predictor of each
+//! window is handed the physics vector of a window of the same box ([`same_box_partners`]).
 
 use std::path::{Path, PathBuf};
 
