@@ -603,9 +603,9 @@ mod tests {
         });
     }
 
-    #[test]
-    fn a_history_length_per_sequence_equals_each_sequence_predicted_alone() {
-        let _rng = crate::seeded_torch(21);
+    /// One 12-step episode, three 10-step windows of it starting at steps 0, 1 and 2, a small
+    /// randomised model (libtorch's generator seeded by the caller), the windows' batch and xi_0.
+    fn three_windows() -> ([EpisodeData; 1], [Window; 3], Dynamics, SequenceBatch, Tensor) {
         let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
         let eps = [episode(12)];
         let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
@@ -613,6 +613,13 @@ mod tests {
         let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 1 }, Window { episode: 0, start: 2 }];
         let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
         let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
+        (eps, windows, model, batch, physics0)
+    }
+
+    #[test]
+    fn a_history_length_per_sequence_equals_each_sequence_predicted_alone() {
+        let _rng = crate::seeded_torch(21);
+        let (eps, windows, model, batch, physics0) = three_windows();
         let ks = [0usize, 7, 3];
         let (together, _) = tch::no_grad(|| predict_sequence_per_k(&model, &batch, &ks, false, &physics0, None));
         assert_eq!(together.size(), [3, 9, 20, 3]);
@@ -661,13 +668,7 @@ mod tests {
     #[test]
     fn a_shuffled_window_is_predicted_with_its_partners_physics_as_it_stood_when_the_window_left_its_history() {
         let _rng = crate::seeded_torch(29);
-        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
-        let eps = [episode(12)];
-        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
-        randomise(&model);
-        let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 1 }, Window { episode: 0, start: 2 }];
-        let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
-        let physics0 = sample_physics0(3, 1, 16, 0.1, 4, Device::Cpu);
+        let (_, _, model, batch, physics0) = three_windows();
         let ks = [2usize, 6, 9];
         let partners = [1i64, 2, 0];
         let run = |ks: &[usize], given: Option<&Tensor>, partners: Option<&[i64]>| tch::no_grad(|| run_sequence_with_partners(&model, &batch, ks, false, &physics0, given, false, None, partners));
