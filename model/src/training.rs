@@ -277,8 +277,13 @@ pub fn run_sequence_with_partners(model: &Dynamics, batch: &SequenceBatch, ks: &
         Some(m) => (start.objects, m.physics.shallow_clone(), m.lstm.h(), m.lstm.c()),
         None => (start.objects, start.physics, start.lstm.h(), start.lstm.c()),
     };
-    // With partners: the physics each sequence is handed when it leaves its history.
+    // With partners: the physics each sequence is handed when it leaves its history. `hand`
+    // gives the sequences `who` their partners' rows of `current`.
     let mut handed = physics.shallow_clone();
+    let hand = |handed: &Tensor, current: &Tensor, p: &[i64], who: &[i64]| {
+        let from: Vec<i64> = who.iter().map(|&i| p[i as usize]).collect();
+        handed.index_copy(0, &Tensor::from_slice(who).to_device(device), &current.index_select(0, &Tensor::from_slice(&from).to_device(device)))
+    };
     let mut out = Vec::with_capacity(l - 1);
     let mut touch_sq: Vec<Tensor> = Vec::new();
     let mut touch_n = 0i64;
@@ -303,8 +308,7 @@ pub fn run_sequence_with_partners(model: &Dynamics, batch: &SequenceBatch, ks: &
             // stands now (a partner still in its history has had this step's update too).
             let leaving: Vec<i64> = pred.iter().copied().filter(|&i| ks[i as usize] + 1 == s).collect();
             if !leaving.is_empty() {
-                let from: Vec<i64> = leaving.iter().map(|&i| p[i as usize]).collect();
-                handed = handed.index_copy(0, &Tensor::from_slice(&leaving).to_device(device), &physics.index_select(0, &Tensor::from_slice(&from).to_device(device)));
+                handed = hand(&handed, &physics, p, &leaving);
             }
         }
         if !pred.is_empty() {
@@ -331,8 +335,7 @@ pub fn run_sequence_with_partners(model: &Dynamics, batch: &SequenceBatch, ks: &
         // Those that never left their history: what they would have been handed at the end.
         let stayed: Vec<i64> = (0..b).filter(|&i| ks[i as usize] + 1 >= l).collect();
         if !stayed.is_empty() {
-            let from: Vec<i64> = stayed.iter().map(|&i| p[i as usize]).collect();
-            handed = handed.index_copy(0, &Tensor::from_slice(&stayed).to_device(device), &physics.index_select(0, &Tensor::from_slice(&from).to_device(device)));
+            handed = hand(&handed, &physics, p, &stayed);
         }
         physics = handed;
     }
@@ -390,11 +393,12 @@ pub fn oracle_physics(episodes: &[EpisodeData], windows: &[Window], scenarios: &
 /// predicted with. A window alone with its scenario in the batch keeps its own.
 pub fn same_box_partners(episodes: &[EpisodeData], windows: &[Window], rng: &mut Rng) -> Vec<i64> {
     let mut partners: Vec<i64> = (0..windows.len() as i64).collect();
-    let mut scenarios: Vec<&str> = windows.iter().map(|w| episodes[w.episode].scenario.as_str()).collect();
-    scenarios.sort_unstable();
-    scenarios.dedup();
-    for scenario in scenarios {
-        let group: Vec<i64> = (0..windows.len() as i64).filter(|&i| episodes[windows[i as usize].episode].scenario == scenario).collect();
+    // Each scenario's windows, in window order; scenarios in sorted order (so the draws are seeded).
+    let mut groups: std::collections::BTreeMap<&str, Vec<i64>> = std::collections::BTreeMap::new();
+    for (i, w) in windows.iter().enumerate() {
+        groups.entry(episodes[w.episode].scenario.as_str()).or_default().push(i as i64);
+    }
+    for group in groups.into_values() {
         let mut shuffled = group.clone();
         rng.shuffle(&mut shuffled);
         for (&i, &j) in group.iter().zip(&shuffled) {
