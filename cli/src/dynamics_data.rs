@@ -7,10 +7,12 @@ use std::path::{Path, PathBuf};
 
 use msgs::sensor_msgs::PointCloud2;
 use msgs::{cdr, topics};
-use robopack_model::data::{EpisodeData, StepData};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use robopack_model::data::{EpisodeData, HeldStep, StepData};
 use robopack_model::dynamics::SceneLayout;
 use robopack_model::tactile_ae::TactileEncoder;
 use rosbag2::Bag;
+use sim::scene::HeldObject;
 use tactile_encoder::config::TactileEncoderConfig;
 use tactile_encoder::core::{CoreConfig, EncoderCore, TactileFrame};
 
@@ -138,6 +140,74 @@ impl ForceReadings {
     }
 }
 
+/// The held object of a task, for `--held-object-particles`.
+pub fn held_object_of(task: &str) -> Result<HeldObject, CliError> {
+    match task {
+        "box_pushing" => Ok(sim::scene::ROD),
+        "dense_packing" => Ok(sim::scene::PACKING_HELD),
+        other => Err(CliError::Usage(format!("--task must be box_pushing or dense_packing, got '{other}'"))),
+    }
+}
+
+fn isometry(t: &msgs::geometry_msgs::Vector3, q: &msgs::geometry_msgs::Quaternion) -> Isometry3<f32> {
+    let rotation = UnitQuaternion::new_normalize(Quaternion::new(q.w as f32, q.x as f32, q.y as f32, q.z as f32));
+    Isometry3::from_parts(Translation3::new(t.x as f32, t.y as f32, t.z as f32), rotation)
+}
+
+/// Time-sorted poses `(stamp ns, pose)`.
+struct PoseTrack(Vec<(i64, Isometry3<f32>)>);
+
+impl PoseTrack {
+    /// The end effector's poses (`/franka_robot_state_broadcaster/current_pose`) and the held
+    /// object's (the `held_object` transform of `/sim/object_poses`, the simulator's ground truth).
+    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<(PoseTrack, PoseTrack), CliError> {
+        let err = |topic: &str, e: String| CliError::Usage(format!("{}: {topic}: {e}", bag.display()));
+        let (ee_topic, held_topic) = (topics::CURRENT_POSE.name.to_string(), topics::SIM_OBJECT_POSES.name.to_string());
+        let (mut ee, mut held) = (Vec::new(), Vec::new());
+        for m in msgs {
+            if m.topic == ee_topic {
+                let p: msgs::geometry_msgs::PoseStamped = cdr::decode(&m.data).map_err(|e| err(&ee_topic, e.to_string()))?;
+                let t = msgs::geometry_msgs::Vector3 { x: p.pose.position.x, y: p.pose.position.y, z: p.pose.position.z };
+                ee.push((p.header.stamp.as_nanos(), isometry(&t, &p.pose.orientation)));
+            } else if m.topic == held_topic {
+                let tf: msgs::tf2_msgs::TFMessage = cdr::decode(&m.data).map_err(|e| err(&held_topic, e.to_string()))?;
+                if let Some(h) = tf.transforms.iter().find(|t| t.child_frame_id == "held_object") {
+                    held.push((h.header.stamp.as_nanos(), isometry(&h.transform.translation, &h.transform.rotation)));
+                }
+            }
+        }
+        if ee.is_empty() {
+            return Err(err(&ee_topic, "no end-effector pose; --held-object-particles needs it".into()));
+        }
+        if held.is_empty() {
+            return Err(err(&held_topic, "no held_object transform; --held-object-particles needs the simulator's ground truth".into()));
+        }
+        ee.sort_by_key(|p| p.0);
+        held.sort_by_key(|p| p.0);
+        Ok((PoseTrack(ee), PoseTrack(held)))
+    }
+
+    /// The pose nearest `t`, if one is within [`PAIR_NS`].
+    fn near(&self, t: i64) -> Option<Isometry3<f32>> {
+        let i = self.0.partition_point(|p| p.0 < t);
+        [i.checked_sub(1), (i < self.0.len()).then_some(i)].into_iter().flatten().map(|k| self.0[k]).filter(|p| (p.0 - t).abs() <= PAIR_NS).min_by_key(|p| (p.0 - t).abs()).map(|p| p.1)
+    }
+}
+
+/// The held object at a step: its particles in the base frame (the tool's points) and a
+/// [`HeldStep`] (its particles in the end-effector frame and the end effector's pose).
+fn held_at(ee: &Isometry3<f32>, held: &Isometry3<f32>, local: &[[f32; 3]; 20]) -> (Vec<[f32; 3]>, HeldStep) {
+    let in_ee = ee.inverse() * held;
+    let base: Vec<[f32; 3]> = local.iter().map(|p| (held * Point3::from(*p)).coords.into()).collect();
+    let r = ee.rotation.to_rotation_matrix();
+    let step = HeldStep {
+        ee_rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+        ee_position: ee.translation.vector.into(),
+        in_ee: local.iter().map(|p| (in_ee * Point3::from(*p)).coords.into()).collect(),
+    };
+    (base, step)
+}
+
 /// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
 fn scenario_of(msgs: &[rosbag2::RawMessage], bag: &Path) -> String {
     msgs.iter()
@@ -152,22 +222,24 @@ fn read_bag(bag: &Path) -> Result<Vec<rosbag2::RawMessage>, CliError> {
     Bag::open(bag).and_then(|b| b.messages()).map_err(|e| CliError::Usage(format!("{}: {e}", bag.display())))
 }
 
-/// One bag as an episode.
-pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<EpisodeData, CliError> {
-    episode_of(&read_bag(bag)?, bag, tactile_checkpoint, source)
+/// One bag as an episode; with `held`, the held object is the scene's last tool (see
+/// [`StepData::held`]).
+pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<EpisodeData, CliError> {
+    episode_of(&read_bag(bag)?, bag, tactile_checkpoint, source, held)
 }
 
 /// One bag as an episode and its force readings, from one read of the bag.
-pub fn load_episode_and_forces(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<(EpisodeData, Option<ForceReadings>), CliError> {
+pub fn load_episode_and_forces(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<(EpisodeData, Option<ForceReadings>), CliError> {
     let msgs = read_bag(bag)?;
-    Ok((episode_of(&msgs, bag, tactile_checkpoint, source)?, ForceReadings::of(&msgs, bag)?))
+    Ok((episode_of(&msgs, bag, tactile_checkpoint, source, held)?, ForceReadings::of(&msgs, bag)?))
 }
 
 /// The episode in a bag's messages.
-fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Path, source: ParticleSource) -> Result<EpisodeData, CliError> {
+fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<EpisodeData, CliError> {
     let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
     let encoder = TactileEncoder::load(tactile_checkpoint, tch::Device::Cpu).map_err(|e| err(format!("tactile checkpoint: {e}")))?;
     let tactile = tactile_frames(msgs, encoder, bag)?;
+    let poses = held.map(|h| PoseTrack::of(msgs, bag).map(|p| (p, h.particles()))).transpose()?;
     let mut steps = Vec::new();
     let mut layout: Option<SceneLayout> = None;
     for m in msgs.iter().filter(|m| m.topic == source.topic()) {
@@ -183,16 +255,26 @@ fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Pat
         if (frame.stamp.as_nanos() - t).abs() > PAIR_NS || frame.points.len() != 40 {
             continue;
         }
-        let this = SceneLayout { objects, tools: 2, points: 20 };
+        // The held object, where asked for: its particles as the last tool, no tactile code.
+        let held_step = match &poses {
+            Some(((ee, rod), local)) => match (ee.near(t), rod.near(t)) {
+                (Some(e), Some(r)) => Some(held_at(&e, &r, local)),
+                _ => continue,
+            },
+            None => None,
+        };
+        let this = SceneLayout { objects, tools: 2 + held_step.is_some() as i64, points: 20 };
         if *layout.get_or_insert(this) != this {
             return Err(err(format!("the number of objects changes within the episode ({objects} at {t} ns)")));
         }
-        steps.push(StepData {
-            stamp_ns: t,
-            objects: xyz,
-            tools: frame.points.iter().map(|p| p.position).collect(),
-            codes: frame.points.iter().map(|p| std::array::from_fn(|k| p.code.get(k).copied().unwrap_or(0.0))).collect(),
+        let mut tools: Vec<[f32; 3]> = frame.points.iter().map(|p| p.position).collect();
+        let mut codes: Vec<[f32; 5]> = frame.points.iter().map(|p| std::array::from_fn(|k| p.code.get(k).copied().unwrap_or(0.0))).collect();
+        let held = held_step.map(|(points, step)| {
+            tools.extend(points);
+            codes.extend([[0.0; 5]; 20]);
+            step
         });
+        steps.push(StepData { stamp_ns: t, objects: xyz, tools, codes, held });
     }
     let Some(layout) = layout else {
         return Err(err(format!("no {} message paired with a two-bubble tactile frame", source.topic())));
@@ -204,13 +286,13 @@ fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Pat
 }
 
 /// Every bag under `paths` as an episode, with a progress line.
-pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, what: &str) -> Result<Vec<EpisodeData>, CliError> {
-    load_each(paths, what, |b| load_episode(b, tactile_checkpoint, source))
+pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>, what: &str) -> Result<Vec<EpisodeData>, CliError> {
+    load_each(paths, what, |b| load_episode(b, tactile_checkpoint, source, held))
 }
 
 /// [`load_episodes`] with each bag's force readings.
-pub fn load_episodes_and_forces(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, what: &str) -> Result<Vec<(EpisodeData, Option<ForceReadings>)>, CliError> {
-    load_each(paths, what, |b| load_episode_and_forces(b, tactile_checkpoint, source))
+pub fn load_episodes_and_forces(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>, what: &str) -> Result<Vec<(EpisodeData, Option<ForceReadings>)>, CliError> {
+    load_each(paths, what, |b| load_episode_and_forces(b, tactile_checkpoint, source, held))
 }
 
 /// `load` on every bag under `paths`, with a progress line.
@@ -226,4 +308,50 @@ fn load_each<T>(paths: &[PathBuf], what: &str, load: impl Fn(&Path) -> Result<T,
     }
     eprintln!();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BAG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../bags/box_pushing/box_pushing_box_1_seed0");
+    const TACTILE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/checkpoints/tactile/box_pushing");
+
+    #[test]
+    fn the_rod_is_the_third_tool_where_asked_for_and_its_pose_is_the_simulators() {
+        let msgs = read_bag(Path::new(BAG)).unwrap();
+        let (bag, tactile) = (Path::new(BAG), Path::new(TACTILE));
+        let plain = episode_of(&msgs, bag, tactile, ParticleSource::GroundTruth, None).unwrap();
+        let ep = episode_of(&msgs, bag, tactile, ParticleSource::GroundTruth, Some(sim::scene::ROD)).unwrap();
+        assert_eq!((plain.layout.tools, ep.layout.tools), (2, 3));
+        // The same steps, bubbles, codes and objects; the rod's 20 points come after, uncoded.
+        assert_eq!(ep.steps.len(), plain.steps.len());
+        let reach = sim::scene::ROD.reach_below_grip_m();
+        let mut lowest_tip = f32::INFINITY;
+        for (a, b) in ep.steps.iter().zip(&plain.steps) {
+            assert_eq!((&a.objects, &a.tools[..40], &a.codes[..40]), (&b.objects, &b.tools[..], &b.codes[..]));
+            assert!(a.codes[40..].iter().flatten().all(|&c| c == 0.0) && b.held.is_none());
+            let held = a.held.as_ref().unwrap();
+            // The points in the grip, carried by the end effector, are the recorded ones.
+            for (p, q) in held.in_ee.iter().zip(&a.tools[40..]) {
+                let back = held.to_base(p);
+                assert!((0..3).all(|k| (back[k] - q[k]).abs() < 1e-5), "{back:?} vs {q:?}");
+            }
+            // The tip (the first particle) hangs the rod's reach below the grip point (the grip
+            // is compliant: within 1 cm; pushing, the rod tilts by up to about 10 degrees), in the
+            // base frame and, as a distance, in the grip.
+            let (tip, ee) = (a.tools[40], held.ee_position);
+            assert!((ee[2] - tip[2] - reach).abs() < 0.01 && (ee[0] - tip[0]).hypot(ee[1] - tip[1]) < 0.025, "tip {tip:?}, grip point {ee:?}, reach {reach}");
+            let in_grip = held.in_ee[0].iter().map(|x| x * x).sum::<f32>().sqrt();
+            assert!((in_grip - reach).abs() < 0.01, "tip {in_grip} m from the grip point");
+            lowest_tip = lowest_tip.min(a.tools[40][2]);
+        }
+        // Pushing, the tip is 12 mm above the table (EE_PUSH_HEIGHT_M), give or take the grip.
+        assert!((0.0..0.025).contains(&lowest_tip), "lowest tip at {lowest_tip} m");
+        // A bag without the simulator's poses cannot give the rod.
+        let no_truth: Vec<rosbag2::RawMessage> = msgs.iter().filter(|m| m.topic != "/sim/object_poses").cloned().collect();
+        let e = episode_of(&no_truth, bag, tactile, ParticleSource::GroundTruth, Some(sim::scene::ROD)).unwrap_err();
+        let CliError::Usage(e) = e else { panic!("{e:?}") };
+        assert!(e.contains("/sim/object_poses") && e.contains("held_object"), "{e}");
+    }
 }

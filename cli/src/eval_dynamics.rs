@@ -14,7 +14,7 @@ use robopack_model::dynamics::sample_physics0;
 use robopack_model::metrics::{chamfer, emd, mean_ci95, mse};
 use robopack_model::training;
 
-use crate::dynamics_data::{load_episodes, push_band_text, ParticleSource};
+use crate::dynamics_data::{held_object_of, load_episodes, push_band_text, ParticleSource};
 use crate::CliError;
 
 pub struct EvalArgs {
@@ -86,7 +86,7 @@ fn paired_differences(models: &[(String, Vec<Scored>)]) -> String {
 pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
     tch::set_num_threads(args.threads);
     let mut table = String::from("| scenario | model | windows | MSE (mm^2) | EMD (mm) | CD (mm) |\n|---|---|---|---|---|---|\n");
-    let mut episodes_cache: BTreeMap<String, Vec<robopack_model::data::EpisodeData>> = BTreeMap::new();
+    let mut episodes_cache: BTreeMap<(String, bool), Vec<robopack_model::data::EpisodeData>> = BTreeMap::new();
     let mut rows: Vec<(String, String, Vec<WindowError>)> = Vec::new();
     let mut window_len = 0;
     let mut static_rows: BTreeMap<String, Vec<WindowError>> = BTreeMap::new();
@@ -98,9 +98,11 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         // Every model is scored on the same steps (the windows must match for the paired
         // differences and the static reference): the cache holds the selected steps.
         let band = *selection.get_or_insert(meta.train.push_band_m);
-        let tactile = meta.tactile_checkpoint.clone();
+        // A checkpoint with a third tool was trained with --held-object-particles.
+        let held = (meta.layout.tools == 3).then(|| held_object_of(&meta.task)).transpose()?;
+        let tactile = (meta.tactile_checkpoint.clone(), held.is_some());
         if !episodes_cache.contains_key(&tactile) {
-            let eps = load_episodes(&args.bags, std::path::Path::new(&tactile), args.source, "eval-dynamics")?;
+            let eps = load_episodes(&args.bags, std::path::Path::new(&tactile.0), args.source, held, "eval-dynamics")?;
             let eps = match band {
                 Some(band) => eps.iter().map(|e| e.push_phase(band)).collect(),
                 None => eps,
@@ -134,6 +136,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         }
         if meta.train.shuffle_physics_by_box {
             label.push_str(if meta.train.burn_in { " and --shuffle-physics" } else { " trained with --shuffle-physics" });
+        }
+        if held.is_some() {
+            label.push_str(" with the held object as a tool");
         }
         // The model as it is, and (with --physics-reset) predicting from xi_0.
         let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };

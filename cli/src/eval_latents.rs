@@ -24,7 +24,7 @@ use robopack_model::dynamics::{sample_physics0, TouchStep};
 use robopack_model::training;
 use tch::{Device, Tensor};
 
-use crate::dynamics_data::{load_episodes_and_forces, ParticleSource};
+use crate::dynamics_data::{held_object_of, load_episodes_and_forces, ParticleSource};
 use crate::plot::{line_plot_png, scatter_png, Axes, Series};
 use crate::CliError;
 
@@ -330,7 +330,9 @@ const SHUFFLES: usize = 200;
 pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     tch::set_num_threads(args.threads);
     let (model, meta) = training::load(&args.checkpoint, Device::Cpu).map_err(|e| CliError::Usage(format!("--ckpt: {e}")))?;
-    let mut episodes = load_episodes_and_forces(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, "eval-latents")?;
+    // A checkpoint with a third tool was trained with --held-object-particles.
+    let held = (meta.layout.tools == 3).then(|| held_object_of(&meta.task)).transpose()?;
+    let mut episodes = load_episodes_and_forces(&args.bags, std::path::Path::new(&meta.tactile_checkpoint), args.source, held, "eval-latents")?;
     if let Some(band) = meta.train.push_band_m {
         // The estimator runs along the steps it was trained on: the push phases.
         episodes.iter_mut().for_each(|(e, _)| *e = e.push_phase(band));
@@ -374,7 +376,8 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let mut hs = vec![top(&state)];
         tch::no_grad(|| {
             for s in 1..=args.steps {
-                let (tp, tn) = (to(&ep.steps[s - 1].tools, l.tool_nodes()), to(&ep.steps[s].tools, l.tool_nodes()));
+                // The held object (if any) as seen at the episode's first step, moved with the tool.
+                let (tp, tn) = (to(&ep.tools_seen_at(s - 1, 0), l.tool_nodes()), to(&ep.tools_seen_at(s, 0), l.tool_nodes()));
                 let (cp, cn) = (codes(s - 1), codes(s));
                 state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
                 xs.push(Vec::<f64>::try_from(state.physics.reshape([-1]).to_kind(tch::Kind::Double)).unwrap_or_default());
@@ -552,7 +555,7 @@ mod tests {
             let (a, x) = ((s as f64).to_radians(), 0.3 + 0.002 * s as f64);
             let objects = corners.iter().map(|c| [(x + a.cos() * c[0] - a.sin() * c[1]) as f32, (a.sin() * c[0] + a.cos() * c[1]) as f32, 0.02]).collect();
             let tool_x = 0.2 + 0.004 * s as f32 + if s >= 2 { 0.05 } else { 0.0 };
-            StepData { stamp_ns: s as i64, objects, tools: vec![[tool_x, 0.0, 0.02]; 4], codes: vec![[0.0; 5]; 4] }
+            StepData { stamp_ns: s as i64, objects, tools: vec![[tool_x, 0.0, 0.02]; 4], codes: vec![[0.0; 5]; 4], held: None }
         };
         let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=4).map(step).collect() };
         let rows = motion_stats(&ep, 4);
@@ -575,7 +578,7 @@ mod tests {
         let step = |s: usize| {
             let push = if s >= 3 { 0.002 } else { 0.0 };
             let creep = 0.0001 * s as f32;
-            StepData { stamp_ns: s as i64, objects: vec![[0.1 + push, 0.0, 0.02], [0.2 + push, 0.0, 0.02], [0.5, creep, 0.02], [0.6, creep, 0.02]], tools: vec![[0.0; 3]; 2], codes: vec![[0.0; 5]; 2] }
+            StepData { stamp_ns: s as i64, objects: vec![[0.1 + push, 0.0, 0.02], [0.2 + push, 0.0, 0.02], [0.5, creep, 0.02], [0.6, creep, 0.02]], tools: vec![[0.0; 3]; 2], codes: vec![[0.0; 5]; 2], held: None }
         };
         let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=5).map(step).collect() };
         assert_eq!(first_motion_step(&ep, 5), Some(3));
@@ -605,7 +608,7 @@ mod tests {
         let step = |s: usize| {
             let (a, b) = ([1.0f32, 3.0][s.saturating_sub(1).min(1)], -1.0f32);
             let codes = vec![[a, 0.0, 0.0, 0.0, 0.0], [a, 0.0, 0.0, 0.0, 0.0], [b, 0.0, 0.0, 0.0, 0.0], [b, 0.0, 0.0, 0.0, 0.0]];
-            StepData { stamp_ns: s as i64, objects: vec![[0.0; 3]; 2], tools: vec![[0.0; 3]; 4], codes: if s == 0 { vec![[0.0; 5]; 4] } else { codes } }
+            StepData { stamp_ns: s as i64, objects: vec![[0.0; 3]; 2], tools: vec![[0.0; 3]; 4], codes: if s == 0 { vec![[0.0; 5]; 4] } else { codes }, held: None }
         };
         let ep = EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..=2).map(step).collect() };
         let pooled = touch_stats_of(&ep, 2, 1);

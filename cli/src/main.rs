@@ -184,6 +184,13 @@ enum Command {
         /// scenario labels in training only; validation and evaluation do not shuffle.
         #[arg(long, conflicts_with = "oracle_physics")]
         shuffle_physics: bool,
+        /// The held object (the rod, or the object to pack) as a third tool of 20 particles,
+        /// as in the authors' code: seen at each sequence's first step and then moved rigidly
+        /// with the end effector. Its pose comes from the simulator's ground truth
+        /// (`/sim/object_poses`, `held_object`), so only simulated bags have it. Evaluation
+        /// reads it from the checkpoint.
+        #[arg(long)]
+        held_object_particles: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -616,6 +623,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             touch_loss_weight,
             burn_in,
             shuffle_physics,
+            held_object_particles,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -643,6 +651,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 output: output.clone(),
                 tactile_checkpoint,
                 source,
+                held_object_particles,
                 epochs,
                 batches_per_epoch,
                 validation_fraction,

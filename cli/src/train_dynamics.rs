@@ -10,7 +10,7 @@ use std::time::Instant;
 use robopack_model::dynamics::DynamicsConfig;
 use robopack_model::training::{self, Dynamics, DynamicsCheckpointMeta, Plateau, Rng, TrainConfig};
 
-use crate::dynamics_data::{load_episodes, push_band_text, ParticleSource};
+use crate::dynamics_data::{held_object_of, load_episodes, push_band_text, ParticleSource};
 use crate::plot::{log_plot_png, Axes, Series};
 use crate::CliError;
 
@@ -20,6 +20,8 @@ pub struct TrainArgs {
     pub output: PathBuf,
     pub tactile_checkpoint: Option<PathBuf>,
     pub source: ParticleSource,
+    /// `--held-object-particles`: the task's held object as the scene's last tool.
+    pub held_object_particles: bool,
     pub epochs: usize,
     /// Batches per epoch (0: every training window once).
     pub batches_per_epoch: usize,
@@ -72,7 +74,8 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }
     let tactile = args.tactile_checkpoint.clone().unwrap_or_else(|| default_tactile_checkpoint(&args.task));
-    let mut episodes = load_episodes(&args.bags, &tactile, args.source, "train")?;
+    let held = args.held_object_particles.then(|| held_object_of(&args.task)).transpose()?;
+    let mut episodes = load_episodes(&args.bags, &tactile, args.source, held, "train")?;
     // What the push-phase selection kept, for the log and for a too-short error.
     let mut kept = String::new();
     if let Some(band) = args.train.push_band_m {

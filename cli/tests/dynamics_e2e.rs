@@ -155,6 +155,18 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "4", "--resume", "--threads", "1", "-o", &stem_s]);
     assert!(!ok && stderr.contains("push band"), "{stdout}\n{stderr}");
 
+    // --held-object-particles: the rod is a third tool; evaluation reads that from the
+    // checkpoint and scores it on the same windows as a model without it.
+    let held = dir.join("bp_held").display().to_string();
+    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "-o", &held]].concat());
+    assert!(ok && stderr.contains("80 nodes per scene"), "{stdout}\n{stderr}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(format!("{held}.json")).unwrap()).unwrap();
+    assert_eq!(meta["layout"]["tools"], 3, "{meta}");
+    let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, &held, "--bags", bags, "--ground-truth", "--history", "10", "--threads", "1"]);
+    assert!(ok && stdout.contains("bp_held (RoboPack) with the held object as a tool |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &held, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "-o", &probe_s, "--threads", "1"]);
+    assert!(ok && stdout.contains("over 8 episodes"), "{stdout}\n{stderr}");
+
     // A bad task is a usage error.
     let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "juggling", "--bags", bags, "-o", "/tmp/x"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));

@@ -22,6 +22,31 @@ pub struct StepData {
     pub tools: Vec<[f32; 3]>,
     /// `T*P` tactile codes.
     pub codes: Vec<[f32; 5]>,
+    /// Where the scene's last tool is the held object (`--held-object-particles`): its pose in
+    /// the grip at this step, so that a window can see it once and move it with the end effector
+    /// (see [`EpisodeData::tools_seen_at`]). `None` otherwise.
+    #[serde(default)]
+    pub held: Option<HeldStep>,
+}
+
+/// The held object (the rod) at one step, for a scene that has it as its last tool: the
+/// end-effector pose and the object's particles in the end-effector frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeldStep {
+    /// The end-effector rotation in the base frame, row-major.
+    pub ee_rotation: [[f32; 3]; 3],
+    /// The end-effector position in the base frame (m).
+    pub ee_position: [f32; 3],
+    /// The held object's `P` particles in the end-effector frame, as observed at this step.
+    pub in_ee: Vec<[f32; 3]>,
+}
+
+impl HeldStep {
+    /// A point of the end-effector frame in the base frame.
+    pub fn to_base(&self, p: &[f32; 3]) -> [f32; 3] {
+        let (r, t) = (&self.ee_rotation, &self.ee_position);
+        std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + t[i])
+    }
 }
 
 /// One recorded episode.
@@ -49,6 +74,15 @@ impl EpisodeData {
                     s.codes.len()
                 )));
             }
+            if let Some(h) = &s.held {
+                if h.in_ee.len() != self.layout.points as usize || h.in_ee.len() > t {
+                    return Err(ModelError::Config(format!("{}: step {i} has {} held-object points; the layout wants {}", self.name, h.in_ee.len(), self.layout.points)));
+                }
+                let finite = h.in_ee.iter().flatten().chain(h.ee_rotation.iter().flatten()).chain(&h.ee_position).all(|x| x.is_finite());
+                if !finite {
+                    return Err(ModelError::Config(format!("{}: step {i} has a non-finite held-object pose or point", self.name)));
+                }
+            }
             let finite = s.objects.iter().chain(&s.tools).flatten().chain(s.codes.iter().flatten()).all(|x| x.is_finite());
             if !finite {
                 return Err(ModelError::Config(format!("{}: step {i} has a non-finite value", self.name)));
@@ -57,7 +91,24 @@ impl EpisodeData {
         Ok(())
     }
 
-    /// The push phases only: the steps where the tools' mean height is within `band_m` of its
+    /// The tool particles of step `s`, the held object's (where the scene has one, see
+    /// [`StepData::held`]) as observed at step `seen` and moved rigidly with the end effector
+    /// since: what a model may know of the held object after seeing it once, as in the authors'
+    /// code, where the rod is seen at a sequence's first step and then moved with the action.
+    /// Its pose in the grip at later steps (it deflects and slips as it pushes) is not used.
+    pub fn tools_seen_at(&self, s: usize, seen: usize) -> Vec<[f32; 3]> {
+        let step = &self.steps[s];
+        let mut tools = step.tools.clone();
+        if let (Some(now), Some(then)) = (&step.held, &self.steps[seen].held) {
+            let first = tools.len().saturating_sub(then.in_ee.len());
+            for (t, p) in tools[first..].iter_mut().zip(&then.in_ee) {
+                *t = now.to_base(p);
+            }
+        }
+        tools
+    }
+
+    /// The push phases only: the steps where the tools' mean height (a held object's left out) is within `band_m` of its
     /// lowest value in the episode. Everything the recorded episodes do above that (lifting,
     /// travelling to the next push, descending) cannot move the objects and is dropped, so that a
     /// step of history is a step of pushing, as in the paper's data (its box-pushing trajectories
@@ -65,7 +116,11 @@ impl EpisodeData {
     /// transit). Where a transit is cut out, one step joins the end of a push to the start of the
     /// next: the tools jump and the objects stay, and the models see that as one large action.
     pub fn push_phase(&self, band_m: f32) -> EpisodeData {
-        let height = |s: &StepData| s.tools.iter().map(|p| p[2]).sum::<f32>() / s.tools.len().max(1) as f32;
+        // The bubbles' height: a held object's points (the last tool) are left out.
+        let height = |s: &StepData| {
+            let bubbles = &s.tools[..s.tools.len() - s.held.as_ref().map_or(0, |h| h.in_ee.len().min(s.tools.len()))];
+            bubbles.iter().map(|p| p[2]).sum::<f32>() / bubbles.len().max(1) as f32
+        };
         let lowest = self.steps.iter().map(height).fold(f32::INFINITY, f32::min);
         EpisodeData { steps: self.steps.iter().filter(|s| height(s) <= lowest + band_m).cloned().collect(), ..self.clone() }
     }
@@ -109,7 +164,7 @@ impl SequenceBatch {
             windows.iter().flat_map(|w| episodes[w.episode].steps[w.start..w.start + len].iter().flat_map(f)).collect()
         };
         let objects = gather(&|s| s.objects.iter().flatten().copied().collect());
-        let tools = gather(&|s| s.tools.iter().flatten().copied().collect());
+        let tools: Vec<f32> = windows.iter().flat_map(|w| (w.start..w.start + len).flat_map(|s| episodes[w.episode].tools_seen_at(s, w.start)).flatten()).collect();
         let codes = gather(&|s| s.codes.iter().flatten().copied().collect());
         let l = len as i64;
         let (o, t) = match windows.first() {
@@ -135,7 +190,7 @@ mod tests {
             scenario: "box_1".into(),
             layout,
             steps: (0..steps)
-                .map(|i| StepData { stamp_ns: i as i64, objects: vec![[i as f32, 0.0, 0.0], [i as f32, 1.0, 0.0]], tools: vec![[0.0; 3]; 2], codes: vec![[i as f32; 5]; 2] })
+                .map(|i| StepData { stamp_ns: i as i64, objects: vec![[i as f32, 0.0, 0.0], [i as f32, 1.0, 0.0]], tools: vec![[0.0; 3]; 2], codes: vec![[i as f32; 5]; 2], held: None })
                 .collect(),
         }
     }
@@ -170,5 +225,60 @@ mod tests {
         let mut bad = episode(3);
         bad.steps[1].tools.pop();
         assert!(bad.validate().unwrap_err().to_string().contains("step 1"));
+    }
+
+    /// Two bubble points and a two-point held object (the last tool) per step: the end effector
+    /// at x = 0.01 s, turned by 0.1 s rad about z, and the held object, in its frame, at
+    /// `[0, 0, -0.1 - 0.001 s]` and `[0.001 s, 0, -0.05]` (it slips as it goes).
+    fn held_episode(steps: usize) -> EpisodeData {
+        let layout = SceneLayout { objects: 1, tools: 2, points: 2 };
+        let mut ep = episode(steps);
+        ep.layout = layout;
+        for (i, s) in ep.steps.iter_mut().enumerate() {
+            let (f, a) = (i as f32, 0.1 * i as f32);
+            let held = HeldStep {
+                ee_rotation: [[a.cos(), -a.sin(), 0.0], [a.sin(), a.cos(), 0.0], [0.0, 0.0, 1.0]],
+                ee_position: [0.01 * f, 0.0, 0.2],
+                in_ee: vec![[0.0, 0.0, -0.1 - 0.001 * f], [0.001 * f, 0.0, -0.05]],
+            };
+            s.tools = [vec![[0.01 * f, 0.05, 0.2 - 0.0001 * f], [0.01 * f, -0.05, 0.2]], held.in_ee.iter().map(|p| held.to_base(p)).collect()].concat();
+            s.codes = vec![[f; 5]; 4];
+            s.held = Some(held);
+        }
+        ep
+    }
+
+    #[test]
+    fn a_held_object_is_seen_once_and_then_moved_with_the_end_effector() {
+        let ep = held_episode(6);
+        ep.validate().unwrap();
+        let close = |a: &[f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6);
+        // Seen at the step itself: the recorded points.
+        assert_eq!(ep.tools_seen_at(4, 4), ep.steps[4].tools);
+        // Seen at step 1, at step 4: step 1's points in the grip, carried by step 4's end
+        // effector (turned 0.4 rad, at x = 0.04); the bubbles' points are step 4's own.
+        let got = ep.tools_seen_at(4, 1);
+        assert_eq!(got[..2], ep.steps[4].tools[..2]);
+        let a = 0.4f32;
+        assert!(close(&got[2], [0.04, 0.0, 0.2 - 0.101]), "{:?}", got[2]);
+        assert!(close(&got[3], [0.04 + 0.001 * a.cos(), 0.001 * a.sin(), 0.15]), "{:?}", got[3]);
+        assert!(!close(&got[3], ep.steps[4].tools[3]), "the slip since step 1 is not seen");
+        // A window sees its held object at its first step.
+        let b = SequenceBatch::new(std::slice::from_ref(&ep), &[Window { episode: 0, start: 1 }], 4, Device::Cpu);
+        let row = |s: i64, j: i64| -> [f32; 3] { std::array::from_fn(|k| b.tools.double_value(&[0, s, j, k as i64]) as f32) };
+        assert!(close(&row(3, 3), got[3]) && close(&row(3, 0), got[0]) && close(&row(0, 2), ep.steps[1].tools[2]));
+        // Without a held object nothing is replaced.
+        assert_eq!(episode(3).tools_seen_at(2, 0), episode(3).steps[2].tools);
+        // The push phases are chosen on the bubbles' height alone (0.25 mm apart here): with the
+        // held object counted (it slips 1 mm a step), step 0 would be 1.4 mm above step 5,
+        // outside a 1 mm band.
+        assert_eq!(ep.push_phase(0.001).steps.len(), 6);
+        // A held object with the wrong number of points or a NaN in its pose is refused.
+        let mut bad = ep.clone();
+        bad.steps[2].held.as_mut().unwrap().in_ee.pop();
+        assert!(bad.validate().unwrap_err().to_string().contains("step 2 has 1 held-object points"));
+        let mut bad = ep.clone();
+        bad.steps[3].held.as_mut().unwrap().ee_position[1] = f32::NAN;
+        assert!(bad.validate().unwrap_err().to_string().contains("step 3 has a non-finite held-object pose"));
     }
 }

@@ -209,7 +209,6 @@ pub fn burn_in(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], n
         Tensor::from_slice(&values).view([n, -1, width]).to_device(device)
     };
     let objects = |s: &StepData| s.objects.iter().flatten().copied().collect::<Vec<f32>>();
-    let tools = |s: &StepData| s.tools.iter().flatten().copied().collect::<Vec<f32>>();
     let codes = |s: &StepData| match no_tactile {
         true => vec![0.0; s.codes.len() * 5],
         false => s.codes.iter().flatten().copied().collect::<Vec<f32>>(),
@@ -221,11 +220,16 @@ pub fn burn_in(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], n
         for s in 1..=last {
             let active: Vec<i64> = (0..windows.len() as i64).filter(|&i| windows[i as usize].start >= s).collect();
             let at = |t: usize| active.iter().map(|&i| &episodes[windows[i as usize].episode].steps[t]).collect::<Vec<_>>();
+            // The held object (if any) as seen at the episode's first step, moved with the tool.
+            let tools_at = |t: usize| -> Tensor {
+                let values: Vec<f32> = active.iter().flat_map(|&i| episodes[windows[i as usize].episode].tools_seen_at(t, 0)).flatten().collect();
+                Tensor::from_slice(&values).view([active.len() as i64, -1, 3]).to_device(device)
+            };
             let idx = Tensor::from_slice(&active).to_device(device);
             let rows: Vec<i64> = active.iter().flat_map(|&i| (0..o).map(move |j| i * o + j)).collect();
             let rows = Tensor::from_slice(&rows).to_device(device);
             let sub = EstimatorState { objects: state.objects.index_select(0, &idx), physics: state.physics.index_select(0, &idx), lstm: nn::LSTMState((state.lstm.h().index_select(1, &rows), state.lstm.c().index_select(1, &rows))) };
-            let (tp, tn, cp, cn) = (rows_of(at(s - 1), &tools, 3), rows_of(at(s), &tools, 3), rows_of(at(s - 1), &codes, 5), rows_of(at(s), &codes, 5));
+            let (tp, tn, cp, cn) = (tools_at(s - 1), tools_at(s), rows_of(at(s - 1), &codes, 5), rows_of(at(s), &codes, 5));
             let next = model.estimator.step(&sub, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
             state = EstimatorState {
                 objects: state.objects.index_copy(0, &idx, &next.objects),
@@ -591,6 +595,7 @@ mod tests {
                 objects: (0..20).map(|i| [0.1 + 0.01 * (i % 10) as f32 + 0.3 * x, 0.01 * (i / 10) as f32, 0.02]).collect(),
                 tools: (0..40).map(|i| [x + 0.002 * (i % 20) as f32, 0.05 * (i / 20) as f32, 0.03]).collect(),
                 codes: (0..40).map(|i| [(i as f32 * 0.1 + t as f32 * 0.3).sin(); 5]).collect(),
+                held: None,
             }
         };
         EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..steps).map(step).collect() }

@@ -21,6 +21,7 @@ fn push_episode() -> EpisodeData {
                 objects: grid(box_x, -0.03, 0.015),
                 tools: [grid(tool_x, 0.01, 0.003), grid(tool_x, -0.02, 0.003)].concat(),
                 codes: vec![[contact; 5]; 40],
+                held: None,
             }
         })
         .collect();

@@ -112,6 +112,39 @@ impl HeldObject {
         self.half_width_y() + BUBBLE_CAMERA_OFFSET_M - ROD_RADIUS_M
     }
 
+    /// 20 particles on the object's surface in its own frame, for a model that has the held
+    /// object as a tool: a capsule's two ends and six rings of three along its axis (each ring
+    /// turned 60 degrees from the last); a cuboid's eight corners and twelve edge midpoints.
+    pub fn particles(&self) -> [[f32; 3]; 20] {
+        let mut out = [[0.0f32; 3]; 20];
+        match self.shape {
+            HeldShape::Capsule { half_length, radius } => {
+                out[0] = [0.0, 0.0, -(half_length + radius)];
+                out[1] = [0.0, 0.0, half_length + radius];
+                for ring in 0..6 {
+                    let z = -half_length + ring as f32 * 2.0 * half_length / 5.0;
+                    for j in 0..3 {
+                        let a = std::f32::consts::TAU * j as f32 / 3.0 + if ring % 2 == 1 { std::f32::consts::FRAC_PI_3 } else { 0.0 };
+                        out[2 + ring * 3 + j] = [radius * a.cos(), radius * a.sin(), z];
+                    }
+                }
+            }
+            HeldShape::Cuboid { half } => {
+                // Corners: every sign pattern; edge midpoints: one coordinate zero, the others at +-half.
+                let mut k = 0;
+                for code in 0..27usize {
+                    let c: [i32; 3] = [(code % 3) as i32 - 1, ((code / 3) % 3) as i32 - 1, (code / 9) as i32 - 1];
+                    let zeros = c.iter().filter(|&&v| v == 0).count();
+                    if zeros <= 1 {
+                        out[k] = std::array::from_fn(|i| c[i] as f32 * half[i]);
+                        k += 1;
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Distance from the grip point down to the object's lowest point.
     pub fn reach_below_grip_m(&self) -> f32 {
         self.grip_offset_m
@@ -215,5 +248,40 @@ impl PackingLayout {
             objects.push((obj, centre));
         }
         PackingLayout { objects }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn distinct(points: &[[f32; 3]]) -> bool {
+        points.iter().enumerate().all(|(i, a)| points[..i].iter().all(|b| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>() > 1e-8))
+    }
+
+    #[test]
+    fn held_object_particles_lie_on_its_surface_and_span_it() {
+        // The rod: each point at the radius from the axis segment, both ends reached.
+        let HeldShape::Capsule { half_length, radius } = ROD.shape else { panic!("the rod is a capsule") };
+        let rod = ROD.particles();
+        for p in &rod {
+            let z = p[2].clamp(-half_length, half_length);
+            let d = (p[0].powi(2) + p[1].powi(2) + (p[2] - z).powi(2)).sqrt();
+            assert!((d - radius).abs() < 1e-6, "{p:?} is {d} m from the axis");
+        }
+        let zs: Vec<f32> = rod.iter().map(|p| p[2]).collect();
+        assert_eq!(zs.iter().copied().fold(f32::INFINITY, f32::min), -(half_length + radius));
+        assert_eq!(zs.iter().copied().fold(f32::NEG_INFINITY, f32::max), half_length + radius);
+        assert!(distinct(&rod));
+        // The object to pack: corners and edge midpoints, every point on two or three faces.
+        let HeldShape::Cuboid { half } = PACKING_HELD.shape else { panic!("a cuboid") };
+        let cuboid = PACKING_HELD.particles();
+        for p in &cuboid {
+            let on_faces = (0..3).filter(|&k| (p[k].abs() - half[k]).abs() < 1e-7).count();
+            let inside = (0..3).all(|k| p[k].abs() <= half[k] + 1e-7);
+            assert!(inside && on_faces >= 2, "{p:?}");
+        }
+        assert_eq!(cuboid.iter().filter(|p| (0..3).all(|k| (p[k].abs() - half[k]).abs() < 1e-7)).count(), 8);
+        assert!(distinct(&cuboid));
     }
 }
