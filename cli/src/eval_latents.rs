@@ -376,8 +376,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let mut hs = vec![top(&state)];
         tch::no_grad(|| {
             for s in 1..=args.steps {
-                // The held object (if any) as seen at the episode's first step, moved with the tool.
-                let (tp, tn) = (to(&ep.tools_seen_at(s - 1, 0), l.tool_nodes()), to(&ep.tools_seen_at(s, 0), l.tool_nodes()));
+                let (tp, tn) = (to(&ep.steps[s - 1].tools, l.tool_nodes()), to(&ep.steps[s].tools, l.tool_nodes()));
                 let (cp, cn) = (codes(s - 1), codes(s));
                 state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
                 xs.push(Vec::<f64>::try_from(state.physics.reshape([-1]).to_kind(tch::Kind::Double)).unwrap_or_default());

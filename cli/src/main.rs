@@ -184,11 +184,12 @@ enum Command {
         /// scenario labels in training only; validation and evaluation do not shuffle.
         #[arg(long, conflicts_with = "oracle_physics")]
         shuffle_physics: bool,
-        /// The held object (the rod, or the object to pack) as a third tool of 20 particles,
-        /// as in the authors' code: seen at each sequence's first step and then moved rigidly
-        /// with the end effector. Its pose comes from the simulator's ground truth
-        /// (`/sim/object_poses`, `held_object`), so only simulated bags have it. Evaluation
-        /// reads it from the checkpoint.
+        /// The held object (the rod, or the object to pack) as a third tool of 20 particles
+        /// (the authors' code has the rod in its graph): seen while the estimator runs, and
+        /// moved rigidly with the end effector from where it was last seen while the predictor
+        /// runs. Its pose comes from the simulator's ground truth (`/sim/object_poses`,
+        /// `held_object`), so only simulated bags have it. Evaluation reads it from the
+        /// checkpoint.
         #[arg(long)]
         held_object_particles: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).

@@ -23,8 +23,8 @@ pub struct StepData {
     /// `T*P` tactile codes.
     pub codes: Vec<[f32; 5]>,
     /// Where the scene's last tool is the held object (`--held-object-particles`): its pose in
-    /// the grip at this step, so that a window can see it once and move it with the end effector
-    /// (see [`EpisodeData::tools_seen_at`]). `None` otherwise.
+    /// the grip at this step, so that the predictor can move it on from where it was last seen
+    /// (see [`SequenceBatch::tools_at`]). `None` otherwise.
     #[serde(default)]
     pub held: Option<HeldStep>,
 }
@@ -91,23 +91,6 @@ impl EpisodeData {
         Ok(())
     }
 
-    /// The tool particles of step `s`, the held object's (where the scene has one, see
-    /// [`StepData::held`]) as observed at step `seen` and moved rigidly with the end effector
-    /// since: what a model may know of the held object after seeing it once, as in the authors'
-    /// code, where the rod is seen at a sequence's first step and then moved with the action.
-    /// Its pose in the grip at later steps (it deflects and slips as it pushes) is not used.
-    pub fn tools_seen_at(&self, s: usize, seen: usize) -> Vec<[f32; 3]> {
-        let step = &self.steps[s];
-        let mut tools = step.tools.clone();
-        if let (Some(now), Some(then)) = (&step.held, &self.steps[seen].held) {
-            let first = tools.len().saturating_sub(then.in_ee.len());
-            for (t, p) in tools[first..].iter_mut().zip(&then.in_ee) {
-                *t = now.to_base(p);
-            }
-        }
-        tools
-    }
-
     /// The push phases only: the steps where the tools' mean height (a held object's left out) is within `band_m` of its
     /// lowest value in the episode. Everything the recorded episodes do above that (lifting,
     /// travelling to the next push, descending) cannot move the objects and is dropped, so that a
@@ -155,6 +138,17 @@ pub struct SequenceBatch {
     pub tools: Tensor,
     /// `[B, L, T*P, 5]`.
     pub codes: Tensor,
+    /// Where the scene's last tool is the held object (every step has [`StepData::held`]).
+    pub held: Option<HeldBatch>,
+}
+
+/// The held object of a batch's windows, per step: `[B, L, P, 3]` its particles in the
+/// end-effector frame, `[B, L, 3, 3]` and `[B, L, 3]` the end effector's rotation and position.
+#[derive(Debug)]
+pub struct HeldBatch {
+    pub in_ee: Tensor,
+    pub ee_rotation: Tensor,
+    pub ee_position: Tensor,
 }
 
 impl SequenceBatch {
@@ -164,18 +158,57 @@ impl SequenceBatch {
             windows.iter().flat_map(|w| episodes[w.episode].steps[w.start..w.start + len].iter().flat_map(f)).collect()
         };
         let objects = gather(&|s| s.objects.iter().flatten().copied().collect());
-        let tools: Vec<f32> = windows.iter().flat_map(|w| (w.start..w.start + len).flat_map(|s| episodes[w.episode].tools_seen_at(s, w.start)).flatten()).collect();
+        let tools = gather(&|s| s.tools.iter().flatten().copied().collect());
         let codes = gather(&|s| s.codes.iter().flatten().copied().collect());
         let l = len as i64;
         let (o, t) = match windows.first() {
             Some(w) => (episodes[w.episode].layout.object_nodes(), episodes[w.episode].layout.tool_nodes()),
             None => (0, 0),
         };
+        let all_held = !windows.is_empty() && windows.iter().all(|w| episodes[w.episode].steps[w.start..w.start + len].iter().all(|s| s.held.is_some()));
+        let held = all_held.then(|| {
+            let in_ee = gather(&|s| s.held.iter().flat_map(|h| h.in_ee.iter().flatten().copied()).collect());
+            let rotation = gather(&|s| s.held.iter().flat_map(|h| h.ee_rotation.iter().flatten().copied()).collect());
+            let position = gather(&|s| s.held.iter().flat_map(|h| h.ee_position).collect());
+            HeldBatch {
+                in_ee: Tensor::from_slice(&in_ee).view([b, l, -1, 3]).to_device(device),
+                ee_rotation: Tensor::from_slice(&rotation).view([b, l, 3, 3]).to_device(device),
+                ee_position: Tensor::from_slice(&position).view([b, l, 3]).to_device(device),
+            }
+        });
         SequenceBatch {
             objects: Tensor::from_slice(&objects).view([b, l, o, 3]).to_device(device),
             tools: Tensor::from_slice(&tools).view([b, l, t, 3]).to_device(device),
             codes: Tensor::from_slice(&codes).view([b, l, t, 5]).to_device(device),
+            held,
         }
+    }
+
+    /// The tool particles at step `s` `[B, T*P, 3]` for sequences whose histories end at `ks`:
+    /// as recorded, except that a held object (the last tool, where the batch has one) is, for a
+    /// sequence past its history (`s > k`), the one last seen at step `k` moved rigidly with the
+    /// end effector since. The estimator sees the held object (as the cameras would); the
+    /// predictor cannot see how it will deflect or slip in the grip, only how the end effector
+    /// moves. (The authors' code moves the rod on from a window's first step instead; see
+    /// `model/checkpoints/README.md` for why this does not.)
+    pub fn tools_at(&self, s: usize, ks: &[usize]) -> Tensor {
+        let now = self.tools.select(1, s as i64);
+        let Some(h) = &self.held else { return now };
+        let moved: Vec<i64> = (0..ks.len()).filter(|&i| s > ks[i]).map(|i| i as i64).collect();
+        if moved.is_empty() {
+            return now;
+        }
+        let (t, p) = (now.size()[1], h.in_ee.size()[2]);
+        let carried: Vec<Tensor> = moved
+            .iter()
+            .map(|&i| {
+                let seen = h.in_ee.get(i).get(ks[i as usize] as i64);
+                seen.matmul(&h.ee_rotation.get(i).get(s as i64).tr()) + h.ee_position.get(i).get(s as i64)
+            })
+            .collect();
+        let idx = Tensor::from_slice(&moved).to_device(now.device());
+        let rows = Tensor::cat(&[now.index_select(0, &idx).narrow(1, 0, t - p), Tensor::stack(&carried, 0)], 1);
+        now.index_copy(0, &idx, &rows)
     }
 }
 
@@ -249,26 +282,31 @@ mod tests {
     }
 
     #[test]
-    fn a_held_object_is_seen_once_and_then_moved_with_the_end_effector() {
+    fn past_its_history_a_sequence_moves_the_held_object_on_from_where_it_was_last_seen() {
         let ep = held_episode(6);
         ep.validate().unwrap();
+        let b = SequenceBatch::new(std::slice::from_ref(&ep), &[Window { episode: 0, start: 1 }, Window { episode: 0, start: 0 }], 5, Device::Cpu);
         let close = |a: &[f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6);
-        // Seen at the step itself: the recorded points.
-        assert_eq!(ep.tools_seen_at(4, 4), ep.steps[4].tools);
-        // Seen at step 1, at step 4: step 1's points in the grip, carried by step 4's end
-        // effector (turned 0.4 rad, at x = 0.04); the bubbles' points are step 4's own.
-        let got = ep.tools_seen_at(4, 1);
-        assert_eq!(got[..2], ep.steps[4].tools[..2]);
+        let row = |t: &Tensor, i: i64, j: i64| -> [f32; 3] { std::array::from_fn(|k| t.double_value(&[i, j, k as i64]) as f32) };
+        // Window step 3 (episode steps 4 and 3) with histories ending at window steps 1 and 3.
+        let at = b.tools_at(3, &[1, 3]);
+        assert_eq!(at.size(), [2, 4, 3]);
+        // The first is past its history: its held object is the one seen at episode step 2, in
+        // the grip, carried by step 4's end effector (turned 0.4 rad, at x = 0.04); the bubbles
+        // are step 4's own.
         let a = 0.4f32;
-        assert!(close(&got[2], [0.04, 0.0, 0.2 - 0.101]), "{:?}", got[2]);
-        assert!(close(&got[3], [0.04 + 0.001 * a.cos(), 0.001 * a.sin(), 0.15]), "{:?}", got[3]);
-        assert!(!close(&got[3], ep.steps[4].tools[3]), "the slip since step 1 is not seen");
-        // A window sees its held object at its first step.
-        let b = SequenceBatch::new(std::slice::from_ref(&ep), &[Window { episode: 0, start: 1 }], 4, Device::Cpu);
-        let row = |s: i64, j: i64| -> [f32; 3] { std::array::from_fn(|k| b.tools.double_value(&[0, s, j, k as i64]) as f32) };
-        assert!(close(&row(3, 3), got[3]) && close(&row(3, 0), got[0]) && close(&row(0, 2), ep.steps[1].tools[2]));
+        assert!(close(&row(&at, 0, 2), [0.04, 0.0, 0.2 - 0.102]), "{:?}", row(&at, 0, 2));
+        assert!(close(&row(&at, 0, 3), [0.04 + 0.002 * a.cos(), 0.002 * a.sin(), 0.15]), "{:?}", row(&at, 0, 3));
+        assert!(!close(&row(&at, 0, 3), ep.steps[4].tools[3]), "the slip since step 2 is not seen");
+        assert!(close(&row(&at, 0, 0), ep.steps[4].tools[0]) && close(&row(&at, 0, 1), ep.steps[4].tools[1]));
+        // The second is still in its history: everything as recorded at episode step 3.
+        (0..4).for_each(|j| assert!(close(&row(&at, 1, j), ep.steps[3].tools[j as usize])));
+        // At the last step of a history, moved on and seen are the same; in history, as recorded.
+        assert!(b.tools_at(1, &[1, 1]).allclose(&b.tools.select(1, 1), 1e-6, 1e-7, false));
+        assert!(b.tools_at(2, &[4, 4]).equal(&b.tools.select(1, 2)));
         // Without a held object nothing is replaced.
-        assert_eq!(episode(3).tools_seen_at(2, 0), episode(3).steps[2].tools);
+        let plain = SequenceBatch::new(&[episode(6)], &[Window { episode: 0, start: 0 }], 5, Device::Cpu);
+        assert!(plain.held.is_none() && plain.tools_at(4, &[0]).equal(&plain.tools.select(1, 4)));
         // The push phases are chosen on the bubbles' height alone (0.25 mm apart here): with the
         // held object counted (it slips 1 mm a step), step 0 would be 1.4 mm above step 5,
         // outside a 1 mm band.

@@ -209,6 +209,7 @@ pub fn burn_in(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], n
         Tensor::from_slice(&values).view([n, -1, width]).to_device(device)
     };
     let objects = |s: &StepData| s.objects.iter().flatten().copied().collect::<Vec<f32>>();
+    let tools = |s: &StepData| s.tools.iter().flatten().copied().collect::<Vec<f32>>();
     let codes = |s: &StepData| match no_tactile {
         true => vec![0.0; s.codes.len() * 5],
         false => s.codes.iter().flatten().copied().collect::<Vec<f32>>(),
@@ -220,16 +221,11 @@ pub fn burn_in(model: &Dynamics, episodes: &[EpisodeData], windows: &[Window], n
         for s in 1..=last {
             let active: Vec<i64> = (0..windows.len() as i64).filter(|&i| windows[i as usize].start >= s).collect();
             let at = |t: usize| active.iter().map(|&i| &episodes[windows[i as usize].episode].steps[t]).collect::<Vec<_>>();
-            // The held object (if any) as seen at the episode's first step, moved with the tool.
-            let tools_at = |t: usize| -> Tensor {
-                let values: Vec<f32> = active.iter().flat_map(|&i| episodes[windows[i as usize].episode].tools_seen_at(t, 0)).flatten().collect();
-                Tensor::from_slice(&values).view([active.len() as i64, -1, 3]).to_device(device)
-            };
             let idx = Tensor::from_slice(&active).to_device(device);
             let rows: Vec<i64> = active.iter().flat_map(|&i| (0..o).map(move |j| i * o + j)).collect();
             let rows = Tensor::from_slice(&rows).to_device(device);
             let sub = EstimatorState { objects: state.objects.index_select(0, &idx), physics: state.physics.index_select(0, &idx), lstm: nn::LSTMState((state.lstm.h().index_select(1, &rows), state.lstm.c().index_select(1, &rows))) };
-            let (tp, tn, cp, cn) = (tools_at(s - 1), tools_at(s), rows_of(at(s - 1), &codes, 5), rows_of(at(s), &codes, 5));
+            let (tp, tn, cp, cn) = (rows_of(at(s - 1), &tools, 3), rows_of(at(s), &tools, 3), rows_of(at(s - 1), &codes, 5), rows_of(at(s), &codes, 5));
             let next = model.estimator.step(&sub, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
             state = EstimatorState {
                 objects: state.objects.index_copy(0, &idx, &next.objects),
@@ -293,7 +289,8 @@ pub fn run_sequence_with_partners(model: &Dynamics, batch: &SequenceBatch, ks: &
     let mut touch_n = 0i64;
     for s in 1..l {
         let (est, pred): (Vec<i64>, Vec<i64>) = (0..b).partition(|&i| s <= ks[i as usize]);
-        let (tp, tn) = (batch.tools.select(1, s as i64 - 1), batch.tools.select(1, s as i64));
+        // A held object is seen while the estimator runs and moved on with the tool after.
+        let (tp, tn) = (batch.tools_at(s - 1, ks), batch.tools_at(s, ks));
         if !est.is_empty() {
             let idx = Tensor::from_slice(&est).to_device(device);
             // The LSTM state is per object: rows i*O .. i*O + O of sequence i.
@@ -599,6 +596,68 @@ mod tests {
             }
         };
         EpisodeData { name: "e".into(), scenario: "box_1".into(), layout, steps: (0..steps).map(step).collect() }
+    }
+
+    /// [`episode`] with a held rod as a third tool: 20 points 8 cm below the tools' end effector
+    /// (at the tools' x, 3 cm up), slipping 5 mm a step along x in the grip.
+    fn held_episode(steps: usize) -> EpisodeData {
+        let mut ep = episode(steps);
+        ep.layout.tools = 3;
+        for (t, s) in ep.steps.iter_mut().enumerate() {
+            let held = crate::data::HeldStep {
+                ee_rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                ee_position: [0.005 * t as f32, 0.0, 0.03],
+                in_ee: (0..20).map(|i| [0.005 * t as f32, 0.0, -0.08 + 0.004 * i as f32]).collect(),
+            };
+            s.tools.extend(held.in_ee.iter().map(|p| held.to_base(p)));
+            s.codes.extend([[0.0; 5]; 20]);
+            s.held = Some(held);
+        }
+        ep
+    }
+
+    #[test]
+    fn the_predictor_moves_the_held_object_on_from_where_the_estimator_last_saw_it() {
+        let _rng = crate::seeded_torch(31);
+        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, ..Default::default() };
+        let eps = [held_episode(12)];
+        eps[0].validate().unwrap();
+        let model = Dynamics::new(&cfg, eps[0].layout, Device::Cpu).unwrap();
+        randomise(&model);
+        let windows = [Window { episode: 0, start: 0 }, Window { episode: 0, start: 2 }];
+        let batch = SequenceBatch::new(&eps, &windows, 10, Device::Cpu);
+        let physics0 = sample_physics0(2, 1, 16, 0.1, 6, Device::Cpu);
+        let ks = [1usize, 2];
+        let with = tch::no_grad(|| run_sequence(&model, &batch, &ks, false, &physics0, None, false, None)).objects;
+        // The same windows with the rod as recorded at every step (it slips on past the history).
+        let recorded = SequenceBatch { held: None, ..SequenceBatch::new(&eps, &windows, 10, Device::Cpu) };
+        let seen = tch::no_grad(|| run_sequence(&model, &recorded, &ks, false, &physics0, None, false, None)).objects;
+        for (i, &k) in ks.iter().enumerate() {
+            let (i, k) = (i as i64, k as i64);
+            // Output j is step j + 1: the same through the history (steps 1..=k), different
+            // from the first predicted step on (where the rod has slipped 5 mm since it was seen).
+            let same = (with.get(i).narrow(0, 0, k) - seen.get(i).narrow(0, 0, k)).abs().max().double_value(&[]);
+            let apart = (with.get(i).get(k) - seen.get(i).get(k)).abs().max().double_value(&[]);
+            assert!(same < 1e-7 && apart > 1e-6, "window {i}: {same} m apart in the history, {apart} m at its first predicted step");
+        }
+        // And by hand: the predictor's steps take the tools of SequenceBatch::tools_at.
+        let (mut objects, mut physics) = (batch.objects.get(0).narrow(0, 0, 1), physics0.narrow(0, 0, 1));
+        let mut state = model.estimator.initial_state(&objects, &physics);
+        let one = |t: Tensor| t.narrow(0, 0, 1);
+        tch::no_grad(|| {
+            for s in 1..10 {
+                let (tp, tn) = (one(batch.tools_at(s - 1, &ks)), one(batch.tools_at(s, &ks)));
+                if s <= ks[0] {
+                    let (cp, cn) = (one(batch.codes.select(1, s as i64 - 1)), one(batch.codes.select(1, s as i64)));
+                    state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
+                    (objects, physics) = (state.objects.shallow_clone(), state.physics.shallow_clone());
+                } else {
+                    objects = model.predictor.step(&objects, &physics, &tp, &tn);
+                }
+                let d = (&objects - with.get(0).get(s as i64 - 1).unsqueeze(0)).abs().max().double_value(&[]);
+                assert!(d < 1e-5, "step {s}: {d} m from run_sequence");
+            }
+        });
     }
 
     /// Every weight drawn from N(0, 0.3^2) (libtorch's generator, seeded by the caller): non-zero
