@@ -131,12 +131,7 @@ impl ForceReadings {
 
     /// Each bubble's reading nearest each of `stamps` (ns), per step and bubble.
     pub fn at(&self, stamps: &[i64]) -> Vec<Vec<[f32; 3]>> {
-        let nearest = |readings: &[(i64, [f32; 3])], t: i64| {
-            let i = readings.partition_point(|r| r.0 < t);
-            let candidates = [i.checked_sub(1), (i < readings.len()).then_some(i)];
-            candidates.into_iter().flatten().min_by_key(|&k| (readings[k].0 - t).abs()).map_or([0.0; 3], |k| readings[k].1)
-        };
-        stamps.iter().map(|&t| self.0.iter().map(|r| nearest(r, t)).collect()).collect()
+        stamps.iter().map(|&t| self.0.iter().map(|r| nearest(r, t).map_or([0.0; 3], |k| r[k].1)).collect()).collect()
     }
 }
 
@@ -189,8 +184,7 @@ impl PoseTrack {
 
     /// The pose nearest `t`, if one is within [`PAIR_NS`].
     fn near(&self, t: i64) -> Option<Isometry3<f32>> {
-        let i = self.0.partition_point(|p| p.0 < t);
-        [i.checked_sub(1), (i < self.0.len()).then_some(i)].into_iter().flatten().map(|k| self.0[k]).filter(|p| (p.0 - t).abs() <= PAIR_NS).min_by_key(|p| (p.0 - t).abs()).map(|p| p.1)
+        nearest(&self.0, t).map(|k| self.0[k]).filter(|p| (p.0 - t).abs() <= PAIR_NS).map(|p| p.1)
     }
 }
 
@@ -206,6 +200,12 @@ fn held_at(ee: &Isometry3<f32>, held: &Isometry3<f32>, local: &[[f32; 3]; 20]) -
         in_ee: local.iter().map(|p| (in_ee * Point3::from(*p)).coords.into()).collect(),
     };
     (base, step)
+}
+
+/// The index of the entry of time-sorted `(stamp ns, value)` nearest `t`, if any.
+fn nearest<T>(sorted: &[(i64, T)], t: i64) -> Option<usize> {
+    let i = sorted.partition_point(|r| r.0 < t);
+    [i.checked_sub(1), (i < sorted.len()).then_some(i)].into_iter().flatten().min_by_key(|&k| (sorted[k].0 - t).abs())
 }
 
 /// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
