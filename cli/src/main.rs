@@ -192,6 +192,11 @@ enum Command {
         /// checkpoint.
         #[arg(long)]
         held_object_particles: bool,
+        /// Standard deviation of the initial physics vector xi_0, drawn per window (and per
+        /// episode in evaluation) from N(0, STD^2): 0.1 as the paper and the issue say; 0 starts
+        /// every window from zeros, as the authors' public code does. Kept in the checkpoint.
+        #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
+        physics_init_std: f64,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -625,6 +630,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             burn_in,
             shuffle_physics,
             held_object_particles,
+            physics_init_std,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -645,6 +651,9 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             if !(touch_loss_weight.is_finite() && touch_loss_weight >= 0.0) {
                 return Err(CliError::Usage(format!("--touch-loss-weight must be a finite number >= 0, got {touch_loss_weight}")));
             }
+            if !(physics_init_std.is_finite() && physics_init_std >= 0.0) {
+                return Err(CliError::Usage(format!("--physics-init-std must be a finite number >= 0, got {physics_init_std}")));
+            }
             let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, burn_in, shuffle_physics_by_box: shuffle_physics, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
@@ -653,6 +662,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 tactile_checkpoint,
                 source,
                 held_object_particles,
+                physics_init_std,
                 epochs,
                 batches_per_epoch,
                 validation_fraction,

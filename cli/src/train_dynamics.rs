@@ -22,6 +22,8 @@ pub struct TrainArgs {
     pub source: ParticleSource,
     /// `--held-object-particles`: the task's held object as the scene's last tool.
     pub held_object_particles: bool,
+    /// `--physics-init-std`: [`DynamicsConfig::physics_init_std`].
+    pub physics_init_std: f64,
     pub epochs: usize,
     /// Batches per epoch (0: every training window once).
     pub batches_per_epoch: usize,
@@ -69,7 +71,7 @@ pub struct TrainReport {
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     tch::set_num_threads(args.threads);
     let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
-    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, ..dynamics_config(&args.task, args.hidden_dim)? };
+    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, physics_init_std: args.physics_init_std, ..dynamics_config(&args.task, args.hidden_dim)? };
     if !(0.0..1.0).contains(&args.validation_fraction) {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }

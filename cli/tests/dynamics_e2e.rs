@@ -156,16 +156,30 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(!ok && stderr.contains("push band"), "{stdout}\n{stderr}");
 
     // --held-object-particles: the rod is a third tool; evaluation reads that from the
-    // checkpoint and scores it on the same windows as a model without it.
+    // checkpoint and scores it on the same windows as a model without it. The same model starts
+    // its physics from zeros (--physics-init-std 0, the authors' code), which the checkpoint
+    // keeps and eval-latents follows; a negative or NaN std is refused.
     let held = dir.join("bp_held").display().to_string();
-    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "-o", &held]].concat());
+    for bad in ["-0.1", "NaN"] {
+        let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--physics-init-std", bad, "-o", &held]].concat());
+        assert!(!ok && stderr.contains("--physics-init-std must be a finite number >= 0"), "{stdout}\n{stderr}");
+    }
+    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "--physics-init-std", "0", "-o", &held]].concat());
     assert!(ok && stderr.contains("80 nodes per scene"), "{stdout}\n{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(format!("{held}.json")).unwrap()).unwrap();
     assert_eq!(meta["layout"]["tools"], 3, "{meta}");
+    assert_eq!(meta["dynamics"]["physics_init_std"].as_f64(), Some(0.0), "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, &held, "--bags", bags, "--ground-truth", "--history", "10", "--threads", "1"]);
     assert!(ok && stdout.contains("bp_held (RoboPack) with the held object as a tool |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
-    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &held, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "-o", &probe_s, "--threads", "1"]);
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &held, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "-o", &probe_s, "--threads", "1", "--write-latents"]);
     assert!(ok && stdout.contains("over 8 episodes"), "{stdout}\n{stderr}");
+    let latents = std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap();
+    let xi_at = |step: &str| -> Vec<Vec<f64>> {
+        latents.lines().skip(1).filter(|l| l.split(',').nth(2) == Some(step)).map(|l| l.split(',').skip(4).map(|v| v.parse().unwrap()).collect()).collect()
+    };
+    let (first, later) = (xi_at("0"), xi_at("10"));
+    assert!(first.len() == 8 && first.iter().all(|x| x.len() == 16 && x.iter().all(|&v| v == 0.0)), "{latents}");
+    assert!(later.len() == 8 && later.iter().all(|x| x.iter().any(|&v| v != 0.0)), "{latents}");
 
     // A bad task is a usage error.
     let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "juggling", "--bags", bags, "-o", "/tmp/x"]).output().unwrap();
