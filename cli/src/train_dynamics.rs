@@ -116,7 +116,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let (model, mut meta) = if args.resume {
         let (model, mut meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
         if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m || meta.train.burn_in != args.train.burn_in {
-            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
+            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off, --physics-init-std), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         meta.train.touch_loss_weight = train_cfg.touch_loss_weight;
         if meta.train.shuffle_physics_by_box != train_cfg.shuffle_physics_by_box {
