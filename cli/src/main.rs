@@ -648,12 +648,12 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
         } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
             let push_band_m = if all_steps { None } else { Some(dynamics_data::check_push_band(push_band_m)?) };
-            if !(touch_loss_weight.is_finite() && touch_loss_weight >= 0.0) {
-                return Err(CliError::Usage(format!("--touch-loss-weight must be a finite number >= 0, got {touch_loss_weight}")));
-            }
-            if !(physics_init_std.is_finite() && physics_init_std >= 0.0) {
-                return Err(CliError::Usage(format!("--physics-init-std must be a finite number >= 0, got {physics_init_std}")));
-            }
+            let non_negative = |flag: &str, v: f64| match v.is_finite() && v >= 0.0 {
+                true => Ok(()),
+                false => Err(CliError::Usage(format!("{flag} must be a finite number >= 0, got {v}"))),
+            };
+            non_negative("--touch-loss-weight", touch_loss_weight)?;
+            non_negative("--physics-init-std", physics_init_std)?;
             let train = robopack_model::training::TrainConfig { no_tactile, seed, stride, push_band_m, touch_loss_weight, burn_in, shuffle_physics_by_box: shuffle_physics, ..Default::default() };
             let args = train_dynamics::TrainArgs {
                 task,
