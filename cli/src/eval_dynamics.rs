@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use robopack_model::data::{windows, SequenceBatch};
-use robopack_model::dynamics::sample_physics0;
+use robopack_model::dynamics::{sample_physics0, DynamicsConfig};
 use robopack_model::metrics::{chamfer, emd, mean_ci95, mse};
 use robopack_model::training;
 
@@ -139,6 +139,14 @@ pub fn evaluate(args: &EvalArgs) -> Result<String, CliError> {
         }
         if held.is_some() {
             label.push_str(" with the held object as a tool");
+        }
+        match meta.dynamics.physics_init_std {
+            std if std == 0.0 => label.push_str(", xi_0 = 0"),
+            std if std != DynamicsConfig::default().physics_init_std => label.push_str(&format!(", xi_0 ~ N(0, {std}^2)")),
+            _ => {}
+        }
+        if meta.dynamics.physics_direct {
+            label.push_str(", xi_t = MLP(h_t) (--physics-direct)");
         }
         // The model as it is, and (with --physics-reset) predicting from xi_0.
         let variants: &[bool] = if args.physics_reset { &[false, true] } else { &[false] };

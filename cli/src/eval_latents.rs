@@ -44,6 +44,12 @@ pub struct LatentArgs {
     /// Also write every episode's `xi_t` at every step to `OUTPUT/latents.csv` (episode,
     /// scenario, step, stamp_ns, then the components), for analyses of one's own.
     pub write_latents: bool,
+    /// `--from-first-motion LEAD`: count the history from the first contact instead of the
+    /// start of the push phase. Each episode starts `LEAD` steps before its objects first move
+    /// ([`first_motion_step`], from the particles the estimator is given, so a robot has it
+    /// too); the steps before (the descent and run-up, which touch nothing) are left out, and
+    /// an episode whose objects never move is dropped.
+    pub from_first_motion: Option<usize>,
 }
 
 /// Label shuffles per step for the MLP probe's chance level (each costs a full cross-validation).
@@ -91,6 +97,10 @@ pub struct LatentReport {
     /// The history step at which the objects first move (see [`first_motion_step`]) per
     /// episode that moves them within the probed steps: before it nothing has been touched.
     pub first_motion: Vec<usize>,
+    /// With [`LatentArgs::from_first_motion`]: the step of the push phase at which each kept
+    /// episode's objects first moved (sorted), and how many episodes were dropped for never
+    /// moving them.
+    pub aligned: Option<(Vec<usize>, usize)>,
     /// Share of the largest class.
     pub majority: f64,
     pub folds: usize,
@@ -337,6 +347,21 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         // The estimator runs along the steps it was trained on: the push phases.
         episodes.iter_mut().for_each(|(e, _)| *e = e.push_phase(band));
     }
+    let aligned = args.from_first_motion.map(|lead| {
+        let before = episodes.len();
+        let mut moved = Vec::new();
+        episodes.retain_mut(|(e, _)| match first_motion_step(e, e.steps.len().saturating_sub(1)) {
+            Some(fm) => {
+                moved.push(fm);
+                e.steps.drain(..fm.saturating_sub(lead));
+                true
+            }
+            None => false,
+        });
+        moved.sort_unstable();
+        let dropped = before - moved.len();
+        (moved, dropped)
+    });
     let (long, long_forces): (Vec<_>, Vec<_>) = episodes.iter().filter(|(e, _)| e.steps.len() > args.steps).map(|(e, f)| (e, f.as_ref())).unzip();
     if long.len() < 4 {
         return Err(CliError::Usage(format!("{} episodes are longer than --steps {}; need at least 4", long.len(), args.steps)));
@@ -489,7 +514,7 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
     }
     let mut first_motion: Vec<usize> = long.iter().filter_map(|e| first_motion_step(e, args.steps)).collect();
     first_motion.sort_unstable();
-    Ok(LatentReport { rows, first_motion, majority, folds, classes, episodes: long.len(), files })
+    Ok(LatentReport { rows, first_motion, aligned, majority, folds, classes, episodes: long.len(), files })
 }
 
 #[cfg(test)]

@@ -197,6 +197,11 @@ enum Command {
         /// every window from zeros, as the authors' public code does. Kept in the checkpoint.
         #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
         physics_init_std: f64,
+        /// Each step's physics vector is the LSTM decoder's output, xi_t = MLP(h_t), as the
+        /// paper's equation has it, instead of the authors' code's increment xi_t = xi_{t-1} +
+        /// MLP(h_t) (the default). Kept in the checkpoint.
+        #[arg(long)]
+        physics_direct: bool,
         /// Tactile autoencoder checkpoint stem (default model/checkpoints/tactile/TASK).
         #[arg(long)]
         tactile_checkpoint: Option<std::path::PathBuf>,
@@ -301,6 +306,12 @@ enum Command {
         /// scenario, step, stamp_ns, xi_0..).
         #[arg(long)]
         write_latents: bool,
+        /// Count the history steps from the first contact: each episode starts LEAD steps
+        /// before its objects first move (1 mm), leaving out the descent and run-up before it;
+        /// episodes whose objects never move are dropped. By default the history starts with the
+        /// push phase.
+        #[arg(long, value_name = "LEAD")]
+        from_first_motion: Option<usize>,
     },
     /// Run the point_tracker's core over a recorded bag: a copy of it with /robopack/particles.
     Track {
@@ -631,6 +642,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             shuffle_physics,
             held_object_particles,
             physics_init_std,
+            physics_direct,
             tactile_checkpoint,
             epochs,
             batches_per_epoch,
@@ -663,6 +675,7 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                 source,
                 held_object_particles,
                 physics_init_std,
+                physics_direct,
                 epochs,
                 batches_per_epoch,
                 validation_fraction,
@@ -692,9 +705,9 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads, mlp_probe, write_latents } => {
+        Command::EvalLatents { ckpt, bags, ground_truth, output, steps, every, scatter_at, threads, mlp_probe, write_latents, from_first_motion } => {
             let source = if ground_truth { dynamics_data::ParticleSource::GroundTruth } else { dynamics_data::ParticleSource::Tracked };
-            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads, mlp: mlp_probe, write_latents })?;
+            let r = eval_latents::evaluate(&eval_latents::LatentArgs { checkpoint: ckpt, bags, source, output, steps, every, scatter_at, threads, mlp: mlp_probe, write_latents, from_first_motion })?;
             println!(
                 "linear probe of the physics latents over {} episodes, classes {:?}, {}-fold cross-validation (largest class {:.2}):",
                 r.episodes, r.classes, r.folds, r.majority
@@ -716,6 +729,13 @@ async fn run(command: Command, ros: RosArgs) -> Result<(), CliError> {
                     r.episodes
                 ),
                 _ => println!("the objects do not move within the probed steps in any episode"),
+            }
+            if let (Some(lead), Some((moved, dropped))) = (from_first_motion, &r.aligned) {
+                let median = moved.get(moved.len() / 2).map_or("none".to_string(), |m| m.to_string());
+                println!(
+                    "--from-first-motion {lead}: history step 0 is {lead} steps before each episode's objects first moved, which was at push-phase step {median} (median over {} episodes); {dropped} episodes that never moved them were dropped",
+                    moved.len()
+                );
             }
             for f in &r.files {
                 println!("wrote {}", f.display());

@@ -24,6 +24,8 @@ pub struct TrainArgs {
     pub held_object_particles: bool,
     /// `--physics-init-std`: [`DynamicsConfig::physics_init_std`].
     pub physics_init_std: f64,
+    /// `--physics-direct`: [`DynamicsConfig::physics_direct`].
+    pub physics_direct: bool,
     pub epochs: usize,
     /// Batches per epoch (0: every training window once).
     pub batches_per_epoch: usize,
@@ -71,7 +73,7 @@ pub struct TrainReport {
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     tch::set_num_threads(args.threads);
     let device = robopack_model::device::parse_device(&args.device).map_err(|e| CliError::Usage(e.to_string()))?;
-    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, physics_init_std: args.physics_init_std, ..dynamics_config(&args.task, args.hidden_dim)? };
+    let dyn_cfg = DynamicsConfig { lstm_tool_input: args.lstm_tool_input, touch_head: args.train.touch_loss_weight > 0.0, physics_init_std: args.physics_init_std, physics_direct: args.physics_direct, ..dynamics_config(&args.task, args.hidden_dim)? };
     if !(0.0..1.0).contains(&args.validation_fraction) {
         return Err(CliError::Usage("--validation-fraction must be in [0, 1)".into()));
     }
@@ -116,7 +118,7 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let (model, mut meta) = if args.resume {
         let (model, mut meta) = training::load(&last_stem(stem), device).map_err(|e| CliError::Usage(format!("--resume: {e}")))?;
         if meta.dynamics != dyn_cfg || meta.train.no_tactile != args.train.no_tactile || meta.train.push_band_m != args.train.push_band_m || meta.train.burn_in != args.train.burn_in {
-            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off, --physics-init-std), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
+            return Err(CliError::Usage("--resume: the checkpoint's model config (--hidden-dim, --lstm-objects-only, --touch-loss-weight on or off, --physics-init-std, --physics-direct), --no-tactile, --burn-in or push band (--push-band-m / --all-steps) differs from this command's".into()));
         }
         meta.train.touch_loss_weight = train_cfg.touch_loss_weight;
         if meta.train.shuffle_physics_by_box != train_cfg.shuffle_physics_by_box {

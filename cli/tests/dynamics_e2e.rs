@@ -5,6 +5,7 @@
 //! latent-probe outputs (on eight short collected episodes: the probe cross-validates over
 //! episodes); then the default push-phase selection on those episodes.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
@@ -125,8 +126,18 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(kept.len() == 2 && kept[0] < kept[1] && kept[0] > 8 * 25, "{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&pp).with_extension("json")).unwrap()).unwrap();
     assert!((meta["train"]["push_band_m"].as_f64().unwrap() - 0.03).abs() < 1e-6, "{meta}");
-    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0", "-o", &probe_s, "--threads", "1"]);
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0", "-o", &probe_s, "--threads", "1", "--write-latents"]);
     assert!(ok, "{stdout}\n{stderr}");
+    // --from-first-motion: the history starts 2 steps before each episode's box first moves, so
+    // the descent is left out: every episode starts no earlier, and some later, than with the
+    // push phase's start.
+    let start_stamps = |csv: &str| -> BTreeMap<String, i64> { csv.lines().skip(1).filter(|l| l.split(',').nth(2) == Some("0")).map(|l| (l.split(',').next().unwrap().to_string(), l.split(',').nth(3).unwrap().parse().unwrap())).collect() };
+    let from_push = start_stamps(&std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap());
+    let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "--scatter-at", "0", "-o", &probe_s, "--threads", "1", "--write-latents", "--from-first-motion", "2"]);
+    assert!(ok && stdout.contains("--from-first-motion 2: history step 0 is 2 steps before each episode's objects first moved"), "{stdout}\n{stderr}");
+    let from_contact = start_stamps(&std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap());
+    assert!(from_contact.len() >= 4 && from_contact.iter().all(|(e, t)| from_push.get(e).is_some_and(|p| t >= p)), "{from_push:?}\n{from_contact:?}");
+    assert!(from_contact.iter().any(|(e, t)| *t > from_push[e]), "{from_push:?}\n{from_contact:?}");
     // --burn-in (not in the paper) is recorded in the checkpoint, and eval-dynamics starts the
     // windows of a checkpoint trained so the same way; resuming one trained without it with it
     // is refused, and it does not go with --oracle-physics.
@@ -157,20 +168,23 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
 
     // --held-object-particles: the rod is a third tool; evaluation reads that from the
     // checkpoint and scores it on the same windows as a model without it. The same model starts
-    // its physics from zeros (--physics-init-std 0, the authors' code), which the checkpoint
-    // keeps and eval-latents follows; a negative or NaN std is refused.
+    // its physics from zeros (--physics-init-std 0, the authors' code) and takes each step's
+    // physics vector as the LSTM decoder's output (--physics-direct, the paper's equation), which
+    // the checkpoint keeps, eval-dynamics names and eval-latents follows; a negative or NaN std
+    // is refused.
     let held = dir.join("bp_held").display().to_string();
     for bad in ["-0.1", "NaN"] {
         let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--physics-init-std", bad, "-o", &held]].concat());
         assert!(!ok && stderr.contains("--physics-init-std must be a finite number >= 0"), "{stdout}\n{stderr}");
     }
-    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "--physics-init-std", "0", "-o", &held]].concat());
+    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "--physics-init-std", "0", "--physics-direct", "-o", &held]].concat());
     assert!(ok && stderr.contains("80 nodes per scene"), "{stdout}\n{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(format!("{held}.json")).unwrap()).unwrap();
     assert_eq!(meta["layout"]["tools"], 3, "{meta}");
     assert_eq!(meta["dynamics"]["physics_init_std"].as_f64(), Some(0.0), "{meta}");
+    assert_eq!(meta["dynamics"]["physics_direct"], true, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, &held, "--bags", bags, "--ground-truth", "--history", "10", "--threads", "1"]);
-    assert!(ok && stdout.contains("bp_held (RoboPack) with the held object as a tool |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
+    assert!(ok && stdout.contains("bp_held (RoboPack) with the held object as a tool, xi_0 = 0, xi_t = MLP(h_t) (--physics-direct) |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
     let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &held, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "-o", &probe_s, "--threads", "1", "--write-latents"]);
     assert!(ok && stdout.contains("over 8 episodes"), "{stdout}\n{stderr}");
     let latents = std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap();

@@ -89,6 +89,12 @@ pub struct DynamicsConfig {
     /// this option read as `false`.
     #[serde(default)]
     pub touch_head: bool,
+    /// The physics vector is the LSTM decoder's output at each step, `xi_t = MLP(h_t)`, as the
+    /// paper's equation for `f_dec_xi` has it, instead of the authors' code's increment
+    /// `xi_t = xi_{t-1} + MLP(h_t)` (`false`, the default). `xi_0` still enters the first step's
+    /// node features. Checkpoints written before this option read as `false`.
+    #[serde(default)]
+    pub physics_direct: bool,
 }
 
 impl Default for DynamicsConfig {
@@ -111,6 +117,7 @@ impl Default for DynamicsConfig {
             activation: Activation::Relu,
             lstm_tool_input: true,
             touch_head: false,
+            physics_direct: false,
         }
     }
 }
@@ -834,7 +841,11 @@ impl Estimator {
         };
         let lstm = self.lstm_step_direct(&lstm_in, &state.lstm).unwrap_or_else(|| self.lstm.step(&lstm_in, &state.lstm));
         let top = lstm.h().get(self.cfg.lstm_layers - 1);
-        let physics = &state.physics + self.physics_head.forward(&top).view([b, l.objects, self.cfg.physics_dim]);
+        let decoded = self.physics_head.forward(&top).view([b, l.objects, self.cfg.physics_dim]);
+        let physics = match self.cfg.physics_direct {
+            true => decoded,
+            false => &state.physics + decoded,
+        };
         EstimatorState { objects, physics, lstm }
     }
 
@@ -1129,6 +1140,42 @@ mod tests {
         assert!(s1.physics.allclose(&physics0, 0.0, 0.0, false));
         assert_eq!(s1.lstm.h().abs().max().double_value(&[]), 0.0);
         assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn the_direct_physics_update_replaces_xi_where_the_residual_one_adds_to_it() {
+        // A fresh estimator's physics head has a zero last layer (it decodes 0), and its other
+        // weights are random, so the LSTM's h is not 0. The residual update keeps xi_0 after a
+        // step; the direct one (the paper's equation) replaces it with the decoded 0. After the
+        // last layer is set to non-zero values, the direct xi is the same for any xi_0 that
+        // leaves h alone, and the two updates differ by exactly xi_0.
+        let (objects, tools_prev, tools_now) = scene(2);
+        let physics0 = sample_physics0(2, 1, 16, 0.1, 5, Device::Cpu);
+        let codes = Tensor::ones([2, 40, 5], (Kind::Float, Device::Cpu));
+        let touch = TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes };
+        let step = |direct: bool, last: Option<f64>| {
+            let _rng = crate::seeded_torch(47);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, physics_direct: direct, ..Default::default() };
+            let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
+            if let Some(value) = last {
+                tch::no_grad(|| {
+                    for (name, mut v) in vs.variables() {
+                        if name.starts_with("physics_head.l2") {
+                            let _ = v.fill_(value);
+                        }
+                    }
+                });
+            }
+            let s1 = est.step(&est.initial_state(&objects, &physics0), &touch);
+            assert!(s1.lstm.h().abs().max().double_value(&[]) > 0.0, "h is not 0");
+            s1.physics
+        };
+        assert!(step(false, None).allclose(&physics0, 0.0, 0.0, false), "residual: xi_0 + 0");
+        assert_eq!(step(true, None).abs().max().double_value(&[]), 0.0, "direct: the decoded 0");
+        let (residual, direct) = (step(false, Some(0.01)), step(true, Some(0.01)));
+        assert!(direct.abs().max().double_value(&[]) > 1e-4, "the decoded xi is not 0");
+        assert!((residual - &direct).allclose(&physics0, 1e-6, 1e-6, false), "the two differ by xi_0");
     }
 
     #[test]
