@@ -492,7 +492,11 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         Series { values: &p95, colour: [170, 170, 170], label: "shuffled labels, 95th pct" },
     ];
     let last = rows.last().map(|r| r.step as f64).unwrap_or(0.0);
-    let axes = Axes { title: "box type from the physics latent", x_label: "history steps", y_label: "accuracy", x_range: (rows.first().map(|r| r.step as f64).unwrap_or(0.0), last) };
+    let x_label = match args.from_first_motion {
+        Some(lead) => format!("history steps, from {lead} before the box first moves"),
+        None => "history steps".to_string(),
+    };
+    let axes = Axes { title: "box type from the physics latent", x_label: &x_label, y_label: "accuracy", x_range: (rows.first().map(|r| r.step as f64).unwrap_or(0.0), last) };
     line_plot_png(&curve, &axes, &series, 0.0, 1.0, Some(("shuffled labels, mean", chance)), 640, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", curve.display())))?;
     files.push(curve);
     let csv = args.output.join("latent_probe_accuracy.csv");
@@ -509,7 +513,11 @@ pub fn evaluate(args: &LatentArgs) -> Result<LatentReport, CliError> {
         let x: Vec<Vec<f64>> = latents.iter().map(|e| e[s].clone()).collect();
         let pts: Vec<([f64; 2], usize)> = pca2(&x).into_iter().zip(labels.iter().copied()).collect();
         let path = args.output.join(format!("latent_pca_step{s:03}.png"));
-        scatter_png(&path, &format!("xi at step {s}"), ["PC 1", "PC 2"], &pts, &classes, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
+        let title = match args.from_first_motion {
+            Some(_) => format!("xi at step {s} from contact"),
+            None => format!("xi at step {s}"),
+        };
+        scatter_png(&path, &title, ["PC 1", "PC 2"], &pts, &classes, &colours, 400, 400).map_err(|e| CliError::Runtime(anyhow::anyhow!("{}: {e}", path.display())))?;
         files.push(path);
     }
     let mut first_motion: Vec<usize> = long.iter().filter_map(|e| first_motion_step(e, args.steps)).collect();
