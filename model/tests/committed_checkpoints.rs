@@ -7,7 +7,7 @@ use tch::Device;
 
 #[test]
 fn committed_tactile_checkpoints_load_and_encode() {
-    for task in ["box_pushing", "dense_packing"] {
+    for task in ["box_pushing", "dense_packing", "box_pushing_fixed"] {
         let stem = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints/tactile").join(task);
         let (_vs, model, meta) = load(&stem, Device::Cpu).unwrap_or_else(|e| panic!("{task}: {e}"));
         assert_eq!((meta.config.hidden_dim, meta.config.latent_dim), (32, 5));
@@ -49,25 +49,29 @@ fn committed_dynamics_checkpoints_load_and_predict() {
     use robopack_model::dynamics::{sample_physics0, TouchStep};
     use robopack_model::training;
     use tch::{Kind, Tensor};
-    for (stem, task, objects_in_scene, no_tactile) in [
-        ("box_pushing", "box_pushing", 1, false),
-        ("box_pushing_no_tactile", "box_pushing", 1, true),
-        ("dense_packing", "dense_packing", 6, false),
-        ("dense_packing_no_tactile", "dense_packing", 6, true),
+    // box_pushing_rod has the rod as a third tool (`--held-object-particles`).
+    for (stem, task, objects_in_scene, tool_count, no_tactile) in [
+        ("box_pushing", "box_pushing", 1, 2, false),
+        ("box_pushing_no_tactile", "box_pushing", 1, 2, true),
+        ("dense_packing", "dense_packing", 6, 2, false),
+        ("dense_packing_no_tactile", "dense_packing", 6, 2, true),
+        ("box_pushing_rod", "box_pushing", 1, 3, false),
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints/dynamics").join(stem);
         let (model, meta) = training::load(&path, Device::Cpu).unwrap_or_else(|e| panic!("{stem}: {e}"));
         assert_eq!((meta.task.as_str(), meta.train.no_tactile), (task, no_tactile));
-        assert_eq!((meta.layout.objects, meta.layout.tools, meta.layout.points), (objects_in_scene, 2, 20));
+        assert_eq!((meta.layout.objects, meta.layout.tools, meta.layout.points), (objects_in_scene, tool_count, 20));
         assert!(meta.best_validation.is_finite() && meta.epochs > 0, "{stem}: {meta:?}");
         // Objects 10 cm apart in a row (a box, or the tray's objects), each a 5 x 4 grid of
-        // particles 2 cm apart, and two bubbles 5 cm behind the first, pushing 5 mm: every output finite and
-        // moved by less than the bounds allow (5 cm per step).
+        // particles 2 cm apart, and the tools (two bubbles, and the rod where the model has it) in
+        // a line 5 cm behind the first, pushing 5 mm: every output finite and moved by less than
+        // the bounds allow (5 cm per step).
         let n = 20 * objects_in_scene;
         let objects = Tensor::from_slice(&(0..n).flat_map(|i| [0.45 + 0.02 * (i % 5) as f32, 0.10 * (i / 20) as f32 + 0.02 * (i % 20 / 5) as f32, 0.03]).collect::<Vec<f32>>()).view([1, n, 3]);
-        let tools = Tensor::from_slice(&(0..40).flat_map(|i| [0.40, -0.03 + 0.0015 * i as f32, 0.03]).collect::<Vec<f32>>()).view([1, 40, 3]);
+        let t = 20 * tool_count;
+        let tools = Tensor::from_slice(&(0..t).flat_map(|i| [0.40, -0.03 + 0.0015 * i as f32, 0.03]).collect::<Vec<f32>>()).view([1, t, 3]);
         let tools_now = &tools + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
-        let codes = Tensor::zeros([1, 40, 5], (Kind::Float, Device::Cpu));
+        let codes = Tensor::zeros([1, t, 5], (Kind::Float, Device::Cpu));
         let physics0 = sample_physics0(1, objects_in_scene, meta.dynamics.physics_dim, 0.1, 0, Device::Cpu);
         let state = tch::no_grad(|| model.estimator.step(&model.estimator.initial_state(&objects, &physics0), &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
         let moved = (&state.objects - &objects).abs().max().double_value(&[]);
