@@ -4,56 +4,18 @@
 //! node does); episodes are split into training and held-out sets; normalisation statistics come
 //! from the training set and are stored with the model.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use msgs::sensor_msgs::{CameraInfo, Image};
-use msgs::{cdr, topics};
+use episodes::{find_bags, tactile_signals};
 use robopack_model::tactile_ae::{self, TactileAeConfig, TactileAutoencoder, TactileCheckpointMeta};
-use rosbag2::Bag;
-use tactile::image::{DepthView, FlowView};
-use tactile::membrane::{membrane_points, Intrinsics, ParticlePixels};
-use tactile::signal::{point_signals, Normalizer};
+use tactile::signal::Normalizer;
 use tch::nn;
 
-use crate::plot::{log_plot_png, Axes, Series};
-use crate::CliError;
+use crate::commands::progress;
 
-/// Signals of one episode: both bubbles, every flow frame paired with the depth frame of the same
-/// stamp (or the nearest within 20 ms).
-pub fn episode_signals(bag: &Path) -> Result<Vec<[f32; 5]>, CliError> {
-    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
-    let msgs = Bag::open(bag).and_then(|b| b.messages()).map_err(|e| err(e.to_string()))?;
-    let mut rows = Vec::new();
-    for b in topics::BUBBLES {
-        let (dt, ft, it) = (topics::bubble_depth(b).name.to_string(), topics::bubble_flow(b).name.to_string(), topics::bubble_depth_info(b).name.to_string());
-        let depth: Vec<(i64, Image)> = msgs
-            .iter()
-            .filter(|m| m.topic == dt)
-            .map(|m| cdr::decode::<Image>(&m.data).map(|i| (i.header.stamp.as_nanos(), i)))
-            .collect::<Result<_, _>>()
-            .map_err(|e| err(e.to_string()))?;
-        let Some(info) = msgs.iter().find(|m| m.topic == it) else { continue };
-        let info: CameraInfo = cdr::decode(&info.data).map_err(|e| err(e.to_string()))?;
-        if depth.is_empty() {
-            continue;
-        }
-        let k = Intrinsics::from_camera_info(&info).map_err(|e| err(e.to_string()))?;
-        let d0 = DepthView::new(&depth[0].1, &dt).map_err(|e| err(e.to_string()))?;
-        let pixels = ParticlePixels::choose(&membrane_points(&d0, &k), 20, d0.width(), d0.height()).map_err(|e| err(e.to_string()))?;
-        for m in msgs.iter().filter(|m| m.topic == ft) {
-            let flow: Image = cdr::decode(&m.data).map_err(|e| err(e.to_string()))?;
-            let t = flow.header.stamp.as_nanos();
-            let paired = depth.iter().min_by_key(|(s, _)| (s - t).abs()).is_some_and(|(s, _)| (s - t).abs() <= 20_000_000);
-            if !paired {
-                continue;
-            }
-            let f = FlowView::new(&flow, &ft).map_err(|e| err(e.to_string()))?;
-            rows.extend(point_signals(&f, &pixels));
-        }
-    }
-    Ok(rows)
-}
+use analysis::plot::{log_plot_png, Axes, Series};
+use crate::CliError;
 
 pub struct TrainArgs {
     pub bags: Vec<PathBuf>,
@@ -76,7 +38,7 @@ pub struct TrainReport {
 }
 
 pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
-    let bags = crate::dynamics_data::find_bags(&args.bags);
+    let bags = find_bags(&args.bags);
     if bags.len() < 2 {
         return Err(CliError::Usage(format!("found {} bag(s) under {:?}; need at least 2 to hold one out", bags.len(), args.bags)));
     }
@@ -88,18 +50,21 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let held = ((bags.len() as f64 * args.held_out_fraction).round() as usize).max(1);
     let (train_bags, test_bags) = bags.split_at(bags.len() - held);
     let collect = |set: &[PathBuf]| -> Result<Vec<[f32; 5]>, CliError> {
+        let bar = progress::bar("train-tactile", set.len() as u64);
+        bar.set_message("reading bags");
         let mut rows = Vec::new();
-        for (i, b) in set.iter().enumerate() {
-            eprint!("\r[train-tactile] reading bags {}/{}   ", i + 1, set.len());
-            rows.extend(episode_signals(b)?);
+        for b in set {
+            rows.extend(tactile_signals(b)?);
+            bar.inc(1);
         }
-        eprintln!();
+        bar.finish_and_clear();
         Ok(rows)
     };
     let train_raw = collect(train_bags)?;
     let test_raw = collect(test_bags)?;
     if train_raw.is_empty() || test_raw.is_empty() {
-        return Err(CliError::Usage("no bubble frames in the bags (topics /bubble_{1,2}/depth/image_rect_raw, /bubble_{1,2}/flow)".into()));
+        let topics: Vec<String> = msgs::topics::BUBBLES.iter().flat_map(|&b| [msgs::topics::bubble_depth(b).name.to_string(), msgs::topics::bubble_flow(b).name.to_string()]).collect();
+        return Err(CliError::Usage(format!("no bubble frames in the bags (topics {})", topics.join(", "))));
     }
     let norm = Normalizer::fit(&train_raw);
     let normalise = |rows: &[[f32; 5]]| rows.iter().map(|r| norm.apply(r)).collect::<Vec<_>>();
@@ -110,15 +75,15 @@ pub fn train(args: &TrainArgs) -> Result<TrainReport, CliError> {
     let model = TactileAutoencoder::new(&vs.root(), &args.config).map_err(|e| CliError::Usage(e.to_string()))?;
     let start = Instant::now();
     let mut held_curve = Vec::new();
-    let width = 30;
+    let bar = progress::bar("train-tactile", args.epochs as u64);
     let losses = tactile_ae::train(&vs, &model, &args.config, &train_x, args.epochs, args.seed, |epoch, loss| {
         let held = tactile_ae::reconstruction_mse(&model, &test_x);
         held_curve.push(held);
-        let filled = (epoch + 1) * width / args.epochs.max(1);
-        eprint!("\r[train-tactile] [{}{}] epoch {}/{} train {loss:.5} held-out {held:.5}", "#".repeat(filled), ".".repeat(width - filled), epoch + 1, args.epochs);
+        bar.set_position(epoch as u64 + 1);
+        bar.set_message(format!("train {loss:.5} held-out {held:.5}"));
     })
     .map_err(|e| CliError::Runtime(anyhow::anyhow!("{e}")))?;
-    eprintln!();
+    bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     let train_mse = tactile_ae::reconstruction_mse(&model, &train_x);
     let held_out_mse = tactile_ae::reconstruction_mse(&model, &test_x);

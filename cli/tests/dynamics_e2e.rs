@@ -1,5 +1,5 @@
 //! `robopack train`, `eval-dynamics` and `eval-latents` end to end on the committed box-pushing
-//! bags (ground-truth particles at 5 Hz, ~37 steps per episode, every step kept: `--all-steps`),
+//! bags (ground-truth particles at 5 Hz, ~37 steps per episode, every step kept: `push_band_m: null`),
 //! with a tiny network so it runs in seconds: checkpoints with config and history, resuming, the
 //! loss curve, the markdown table with both models and their paired differences, and the
 //! latent-probe outputs (on eight short collected episodes: the probe cross-validates over
@@ -22,7 +22,16 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let tactile = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/checkpoints/tactile/box_pushing");
     let stem = dir.join("bp");
     let stem_s = stem.display().to_string();
-    let common = ["--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1", "--all-steps"];
+    // Experiment files: a tiny network, a quarter of the episodes for validation, and every
+    // recorded step (`all`) or the default push phases (`pp`), plus the diagnostics below.
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = |name: &str, yaml: &str| {
+        let path = dir.join(format!("{name}.yaml"));
+        std::fs::write(&path, format!("validation_fraction: 0.25\nmodel:\n  hidden_dim: 16\n  lstm_hidden: 16\n{yaml}")).unwrap();
+        path.display().to_string()
+    };
+    let (all, pp_config) = (config("all", "push_band_m: null\n"), config("pp", ""));
+    let common = ["--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--config", &all, "--batches-per-epoch", "2", "--threads", "1"];
     let mut args = vec!["train"];
     args.extend(common);
     args.extend(["--epochs", "2", "-o", &stem_s]);
@@ -43,7 +52,9 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stem.with_extension("last.json")).unwrap()).unwrap();
     assert_eq!(meta["epochs"], 3);
     assert_eq!(meta["history"].as_array().unwrap().len(), 3);
-    assert_eq!(meta["dynamics"]["hidden_dim"], 16);
+    assert_eq!(meta["config"]["model"]["hidden_dim"], 16);
+    assert_eq!(meta["schema_version"], 2);
+    assert!(meta["config"]["ground_truth"] == true && meta["config"]["push_band_m"].is_null(), "{meta}");
     assert_eq!(meta["layout"]["objects"], 1);
     assert_eq!(meta["validation_episodes"].as_array().unwrap().len(), 1);
 
@@ -117,15 +128,15 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     // 25-step window, and the error says what was dropped; the collected 3-push episodes keep
     // enough, the checkpoint records the band, and eval-latents selects the same steps.
     let pp = dir.join("bp_pp").display().to_string();
-    let short = ["train", "--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--epochs", "1", "-o", &pp];
+    let short = ["train", "--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--config", &pp_config, "--epochs", "1", "-o", &pp];
     let (ok, stdout, stderr) = robopack(&short);
-    assert!(!ok && stderr.contains("push phases only") && stderr.contains("--all-steps"), "{stdout}\n{stderr}");
-    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "1", "--threads", "1", "-o", &pp]);
+    assert!(!ok && stderr.contains("push phases only") && stderr.contains("push_band_m: null"), "{stdout}\n{stderr}");
+    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--config", &pp_config, "--batches-per-epoch", "2", "--epochs", "1", "--threads", "1", "-o", &pp]);
     assert!(ok, "{stdout}\n{stderr}");
     let kept: Vec<usize> = stderr.split("push phases only").nth(1).unwrap().split(':').nth(1).unwrap().split_whitespace().filter_map(|w| w.parse().ok()).collect();
     assert!(kept.len() == 2 && kept[0] < kept[1] && kept[0] > 8 * 25, "{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&pp).with_extension("json")).unwrap()).unwrap();
-    assert!((meta["train"]["push_band_m"].as_f64().unwrap() - 0.03).abs() < 1e-6, "{meta}");
+    assert!((meta["config"]["push_band_m"].as_f64().unwrap() - 0.03).abs() < 1e-6, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &pp, "--bags", &probe_bags, "--ground-truth", "--steps", "20", "--every", "10", "--scatter-at", "0", "-o", &probe_s, "--threads", "1", "--write-latents"]);
     assert!(ok, "{stdout}\n{stderr}");
     // --from-first-motion: the history starts 2 steps before each episode's box first moves, so
@@ -138,53 +149,63 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     let from_contact = start_stamps(&std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap());
     assert!(from_contact.len() >= 4 && from_contact.iter().all(|(e, t)| from_push.get(e).is_some_and(|p| t >= p)), "{from_push:?}\n{from_contact:?}");
     assert!(from_contact.iter().any(|(e, t)| *t > from_push[e]), "{from_push:?}\n{from_contact:?}");
-    // --burn-in (not in the paper) is recorded in the checkpoint, and eval-dynamics starts the
-    // windows of a checkpoint trained so the same way; resuming one trained without it with it
-    // is refused, and it does not go with --oracle-physics.
+    // burn_in (not in the paper, an experiment file's field) is recorded in the checkpoint, and
+    // eval-dynamics starts the windows of a checkpoint trained so the same way; resuming one
+    // trained without it with it is refused, and it does not go with oracle_physics.
     let burn = dir.join("bp_burn").display().to_string();
-    let burn_args = ["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--threads", "1", "--burn-in"];
-    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "1", "-o", &burn]].concat());
-    assert!(ok && stderr.contains("--burn-in (not in the paper)"), "{stdout}\n{stderr}");
+    let burn_config = config("burn", "burn_in: true\n");
+    let burn_args = ["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--batches-per-epoch", "2", "--threads", "1"];
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--config", &burn_config, "--epochs", "1", "-o", &burn]].concat());
+    assert!(ok && stderr.contains("burn_in (not in the paper)"), "{stdout}\n{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&burn).with_extension("json")).unwrap()).unwrap();
-    assert_eq!(meta["train"]["burn_in"], true, "{meta}");
+    assert_eq!(meta["config"]["burn_in"], true, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &burn, &pp, "--bags", &probe_bags, "--ground-truth", "--threads", "1"]);
     assert!(ok, "{stdout}\n{stderr}");
-    assert!(stdout.contains("bp_burn (RoboPack) trained with --burn-in |") && stdout.contains("bp_pp (RoboPack) |"), "{stdout}");
-    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "2", "--resume", "-o", &pp]].concat());
-    assert!(!ok && stderr.contains("--burn-in"), "{stdout}\n{stderr}");
-    // --shuffle-physics (the authors' code) may be turned on when resuming: it changes the
-    // loss, not the model. The checkpoint records it and eval-dynamics' label says so.
-    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "2", "--resume", "--shuffle-physics", "-o", &burn]].concat());
-    assert!(ok && stderr.contains("trained without --shuffle-physics") && stderr.contains("--shuffle-physics (the authors' code)"), "{stdout}\n{stderr}");
+    assert!(stdout.contains("bp_burn (RoboPack) trained with burn_in |") && stdout.contains("bp_pp (RoboPack) |"), "{stdout}");
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--config", &burn_config, "--epochs", "2", "--resume", "-o", &pp]].concat());
+    assert!(!ok && stderr.contains("burn_in differ"), "{stdout}\n{stderr}");
+    // shuffle_physics (the authors' code) may be turned on when resuming: it changes the loss,
+    // not the model. The checkpoint records it and eval-dynamics' label says so.
+    let shuffle_config = config("burn_shuffle", "burn_in: true\nshuffle_physics: true\n");
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--config", &shuffle_config, "--epochs", "2", "--resume", "-o", &burn]].concat());
+    assert!(ok && stderr.contains("resume: shuffle_physics changes from here on") && stderr.contains("shuffle_physics (the authors' code)"), "{stdout}\n{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&burn).with_extension("last.json")).unwrap()).unwrap();
-    assert!(meta["train"]["shuffle_physics_by_box"] == true && meta["epochs"] == 2, "{meta}");
+    assert!(meta["config"]["shuffle_physics"] == true && meta["epochs"] == 2, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &format!("{burn}.last"), "--bags", &probe_bags, "--ground-truth", "--threads", "1"]);
-    assert!(ok && stdout.contains("(RoboPack) trained with --burn-in and --shuffle-physics |"), "{stdout}\n{stderr}");
-    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--epochs", "1", "--oracle-physics", "-o", &burn]].concat());
-    assert!(!ok && stderr.contains("--oracle-physics"), "{stdout}\n{stderr}");
-    // Resuming with another step selection than the checkpoint's is refused.
-    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--hidden-dim", "16", "--batches-per-epoch", "2", "--validation-fraction", "0.25", "--epochs", "4", "--resume", "--threads", "1", "-o", &stem_s]);
-    assert!(!ok && stderr.contains("push band"), "{stdout}\n{stderr}");
+    assert!(ok && stdout.contains("(RoboPack) trained with burn_in and shuffle_physics |"), "{stdout}\n{stderr}");
+    let oracle_config = config("burn_oracle", "burn_in: true\noracle_physics: true\n");
+    let (ok, stdout, stderr) = robopack(&[&burn_args[..], &["--config", &oracle_config, "--epochs", "1", "-o", &burn]].concat());
+    assert!(!ok && stderr.contains("oracle_physics"), "{stdout}\n{stderr}");
+    // Resuming with another step selection than the checkpoint's is refused, naming the field.
+    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", &probe_bags, "--ground-truth", "--tactile-checkpoint", tactile, "--config", &pp_config, "--batches-per-epoch", "2", "--epochs", "4", "--resume", "--threads", "1", "-o", &stem_s]);
+    assert!(!ok && stderr.contains("push_band_m differ"), "{stdout}\n{stderr}");
 
-    // --held-object-particles: the rod is a third tool; evaluation reads that from the
-    // checkpoint and scores it on the same windows as a model without it. The same model starts
-    // its physics from zeros (--physics-init-std 0, the authors' code) and takes each step's
-    // physics vector as the LSTM decoder's output (--physics-direct, the paper's equation), which
-    // the checkpoint keeps, eval-dynamics names and eval-latents follows; a negative or NaN std
-    // is refused.
+    // The authors-code preset: the rod is a third tool (evaluation reads that from the
+    // checkpoint and scores it on the same windows as a model without it), the physics starts
+    // from zeros and is shuffled among windows of a box. Over it, an experiment file takes each
+    // step's physics vector as the LSTM decoder's output (model.physics_direct, the paper's
+    // equation), which the checkpoint keeps, eval-dynamics names and eval-latents follows; a
+    // negative or NaN std is refused, naming the field.
     let held = dir.join("bp_held").display().to_string();
-    for bad in ["-0.1", "NaN"] {
-        let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--physics-init-std", bad, "-o", &held]].concat());
-        assert!(!ok && stderr.contains("--physics-init-std must be a finite number >= 0"), "{stdout}\n{stderr}");
+    for bad in ["-0.1", ".nan"] {
+        let bad_config = dir.join(format!("bad_std{}.yaml", bad.len()));
+        std::fs::write(&bad_config, format!("push_band_m: null\nmodel:\n  physics_init_std: {bad}\n")).unwrap();
+        let bad_config = bad_config.display().to_string();
+        let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--config", &bad_config, "--epochs", "1", "-o", &held]);
+        assert!(!ok && stderr.contains("model.physics_init_std: must be a finite number >= 0"), "{stdout}\n{stderr}");
     }
-    let (ok, stdout, stderr) = robopack(&[&["train"][..], &common, &["--epochs", "1", "--held-object-particles", "--physics-init-std", "0", "--physics-direct", "-o", &held]].concat());
+    let direct_config = dir.join("direct.yaml");
+    std::fs::write(&direct_config, "validation_fraction: 0.25\npush_band_m: null\nmodel:\n  hidden_dim: 16\n  lstm_hidden: 16\n  physics_direct: true\n").unwrap();
+    let direct_config = direct_config.display().to_string();
+    let (ok, stdout, stderr) = robopack(&["train", "--task", "box_pushing", "--bags", bags, "--ground-truth", "--tactile-checkpoint", tactile, "--preset", "authors-code", "--config", &direct_config, "--batches-per-epoch", "2", "--threads", "1", "--epochs", "1", "-o", &held]);
     assert!(ok && stderr.contains("80 nodes per scene"), "{stdout}\n{stderr}");
     let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(format!("{held}.json")).unwrap()).unwrap();
     assert_eq!(meta["layout"]["tools"], 3, "{meta}");
-    assert_eq!(meta["dynamics"]["physics_init_std"].as_f64(), Some(0.0), "{meta}");
-    assert_eq!(meta["dynamics"]["physics_direct"], true, "{meta}");
+    assert!(meta["config"]["held_object_particles"] == true && meta["config"]["shuffle_physics"] == true, "{meta}");
+    assert_eq!(meta["config"]["model"]["physics_init_std"].as_f64(), Some(0.0), "{meta}");
+    assert!(meta["config"]["model"]["physics_direct"] == true && meta["config"]["model"]["hidden_dim"] == 16, "{meta}");
     let (ok, stdout, stderr) = robopack(&["eval-dynamics", "--ckpt", &stem_s, &held, "--bags", bags, "--ground-truth", "--history", "10", "--threads", "1"]);
-    assert!(ok && stdout.contains("bp_held (RoboPack) with the held object as a tool, xi_0 = 0, xi_t = MLP(h_t) (--physics-direct) |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
+    assert!(ok && stdout.contains("bp_held (RoboPack) trained with shuffle_physics with the held object as a tool, xi_0 = 0, xi_t = MLP(h_t) (model.physics_direct) |") && stdout.contains("Paired differences over the same windows"), "{stdout}\n{stderr}");
     let (ok, stdout, stderr) = robopack(&["eval-latents", "--ckpt", &held, "--bags", &probe_bags, "--ground-truth", "--steps", "10", "--every", "5", "-o", &probe_s, "--threads", "1", "--write-latents"]);
     assert!(ok && stdout.contains("over 8 episodes"), "{stdout}\n{stderr}");
     let latents = std::fs::read_to_string(Path::new(&probe_s).join("latents.csv")).unwrap();
@@ -195,8 +216,26 @@ fn train_resume_evaluate_and_probe_on_recorded_bags() {
     assert!(first.len() == 8 && first.iter().all(|x| x.len() == 16 && x.iter().all(|&v| v == 0.0)), "{latents}");
     assert!(later.len() == 8 && later.iter().all(|x| x.iter().any(|&v| v != 0.0)), "{latents}");
 
-    // A bad task is a usage error.
+    // A bad task, and a misspelt key in an experiment file, are usage errors.
     let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "juggling", "--bags", bags, "-o", "/tmp/x"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
+    let typo = config("typo", "burnin: true\n");
+    let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--task", "box_pushing", "--bags", bags, "--config", &typo, "-o", "/tmp/x"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("burnin"), "{out:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The training command keeps to the paper's and the run's settings: at most 20 options (the
+/// diagnostics live in experiment files).
+#[test]
+fn train_help_lists_at_most_20_options() {
+    let out = Command::new(env!("CARGO_BIN_EXE_robopack")).args(["train", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    // An option's line starts with `--name` or `-x, --name` (value lists start with `- `).
+    let options = help.lines().map(str::trim_start).filter(|l| l.starts_with("--") || (l.starts_with('-') && l.get(2..4) == Some(", "))).count();
+    assert!(out.status.success() && (10..=20).contains(&options), "{options} options:\n{help}");
+    for flag in ["--preset", "--config", "--task", "--ground-truth", "--no-tactile", "--resume"] {
+        assert!(help.contains(flag), "{flag} missing:\n{help}");
+    }
 }

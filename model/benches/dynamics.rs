@@ -31,7 +31,9 @@
 
 use std::time::Instant;
 
-use robopack_model::dynamics::{sample_physics0, DynamicsConfig, Estimator, Predictor, SceneLayout, TouchStep};
+use robopack_model::config::{DynamicsConfig, SceneLayout};
+use robopack_model::estimator::{sample_physics0, Estimator, TouchStep};
+use robopack_model::predictor::Predictor;
 use robopack_model::graph::radius_graph;
 use tch::{nn, Device, Kind, Tensor};
 
@@ -89,7 +91,7 @@ fn main() {
         ("ours (box pushing: 1 box + 2 bubbles)".to_string(), SceneLayout { objects: 1, tools: 2, points: 20 }, vec![(0.45f32, 0.0f32)], 0.12f32),
         ("authors' scale (2 objects + 2 tools)".to_string(), SceneLayout { objects: 2, tools: 2, points: 20 }, vec![(0.45, 0.0), (0.72, 0.03)], 0.12),
     ];
-    let mut trained = checkpoint.as_ref().map(|stem| robopack_model::training::load(stem, Device::Cpu).unwrap_or_else(|e| panic!("--checkpoint {}: {e}", stem.display())));
+    let mut trained = checkpoint.as_ref().map(|stem| robopack_model::checkpoint::load(stem, Device::Cpu).unwrap_or_else(|e| panic!("--checkpoint {}: {e}", stem.display())));
     if let (Some(stem), Some((_, meta))) = (&checkpoint, &trained) {
         // The objects in a row 10 cm apart in front of the bubbles (one box, or the tray's six).
         let centres = (0..meta.layout.objects).map(|o| (0.50f32, 0.10 * (o as f32 - (meta.layout.objects - 1) as f32 / 2.0))).collect();
@@ -102,7 +104,7 @@ fn main() {
         }
         // The trained model is the only scene when given: it is taken, not copied.
         let (vs, cfg, est, mut pred) = match trained.take() {
-            Some((model, meta)) => (model.vs, meta.dynamics, model.estimator, model.predictor),
+            Some((model, meta)) => (model.vs, meta.config.model, model.estimator, model.predictor),
             None => {
                 let vs = nn::VarStore::new(Device::Cpu);
                 let cfg = DynamicsConfig { lstm_tool_input: !objects_only, ..DynamicsConfig::default() };

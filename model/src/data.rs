@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::dynamics::SceneLayout;
+use crate::config::SceneLayout;
 use crate::ModelError;
 
 /// One time step of an episode.
@@ -22,7 +22,7 @@ pub struct StepData {
     pub tools: Vec<[f32; 3]>,
     /// `T*P` tactile codes.
     pub codes: Vec<[f32; 5]>,
-    /// Where the scene's last tool is the held object (`--held-object-particles`): its pose in
+    /// Where the scene's last tool is the held object (`held_object_particles`): its pose in
     /// the grip at this step, so that the predictor can move it on from where it was last seen
     /// (see [`SequenceBatch::tools_at`]). `None` otherwise.
     #[serde(default)]

@@ -11,7 +11,7 @@
 //! bias and activation in one in-place pass ([`bias_relu_in_place`]), and the activation-mean in
 //! one pass over rows already ordered by receiver, leaving only bias-free matrix products to
 //! libtorch. Their inputs and outputs may be of different kinds (float32 node parts, bfloat16
-//! edge rows: [`crate::dynamics::Predictor::set_edge_products`]). Each comes in AVX-512, AVX2
+//! edge rows: `Predictor::set_edge_products`). Each comes in AVX-512, AVX2
 //! and plain builds, chosen at run time, and runs on libtorch's own OpenMP threads (see `team`).
 //!
 //! They run only where they compute the same function: on the CPU, for float32 or bfloat16

@@ -32,19 +32,19 @@ impl Graph {
 /// Every ordered pair `(i, j)`, `i != j`, of the same scene with `|p_i - p_j| < radius`.
 /// `positions` is `[B, N, 3]`. The edge set is not differentiable (a pair is in or out); the
 /// features are. At inference (float32 on the CPU, no gradient) the pairs are tested in plain
-/// loops (`radius_graph_direct`); otherwise in libtorch ops (`radius_graph_ops`); a test
+/// loops (`radius_graph_loops`); otherwise in libtorch ops (`radius_graph_libtorch`); a test
 /// checks they agree.
 pub fn radius_graph(positions: &Tensor, radius: f64) -> Graph {
     if crate::fused::applies_f32(positions) {
-        radius_graph_direct(positions, radius)
+        radius_graph_loops(positions, radius)
     } else {
-        radius_graph_ops(positions, radius)
+        radius_graph_libtorch(positions, radius)
     }
 }
 
 /// [`radius_graph`] in libtorch ops: the pairwise distances as a `[B, N, N]` tensor, its
 /// nonzeros, gathers for the features (differentiable).
-fn radius_graph_ops(positions: &Tensor, radius: f64) -> Graph {
+fn radius_graph_libtorch(positions: &Tensor, radius: f64) -> Graph {
     let size = positions.size();
     let (b, n) = (size[0], size[1]);
     let device = positions.device();
@@ -68,9 +68,9 @@ fn radius_graph_ops(positions: &Tensor, radius: f64) -> Graph {
 
 /// [`radius_graph`] in plain loops over the pairs, for float32 CPU positions whose features need
 /// no gradient (inference): the same edges in the same order and the same features as
-/// [`radius_graph_ops`] (the squared distance compared in float32, as there). At batch 1 the
+/// [`radius_graph_libtorch`] (the squared distance compared in float32, as there). At batch 1 the
 /// dozen libtorch ops cost ~0.35 ms for 80 nodes; this takes a few microseconds.
-fn radius_graph_direct(positions: &Tensor, radius: f64) -> Graph {
+fn radius_graph_loops(positions: &Tensor, radius: f64) -> Graph {
     let size = positions.size();
     let (b, n) = (size[0] as usize, size[1] as usize);
     let p = Vec::<f32>::try_from(positions.detach().contiguous().view([-1])).expect("float32 positions");
@@ -155,21 +155,21 @@ mod tests {
     }
 
     #[test]
-    fn the_direct_graph_equals_the_libtorch_one() {
+    fn the_loop_graph_equals_the_libtorch_one() {
         let (b, n) = (4usize, 60usize);
         let p = Tensor::from_slice(&positions(b, n, 11)).view([b as i64, n as i64, 3]);
-        let (direct, ops) = (radius_graph_direct(&p, 0.15), radius_graph_ops(&p, 0.15));
-        assert!(direct.num_edges() > 500, "{} edges", direct.num_edges());
-        assert_eq!(Vec::<i64>::try_from(&direct.receivers).unwrap(), Vec::<i64>::try_from(&ops.receivers).unwrap());
-        assert_eq!(Vec::<i64>::try_from(&direct.senders).unwrap(), Vec::<i64>::try_from(&ops.senders).unwrap());
-        assert_eq!(direct.num_nodes, ops.num_nodes);
-        let diff = (&direct.features - &ops.features).abs().max().double_value(&[]);
+        let (loops, libtorch) = (radius_graph_loops(&p, 0.15), radius_graph_libtorch(&p, 0.15));
+        assert!(loops.num_edges() > 500, "{} edges", loops.num_edges());
+        assert_eq!(Vec::<i64>::try_from(&loops.receivers).unwrap(), Vec::<i64>::try_from(&libtorch.receivers).unwrap());
+        assert_eq!(Vec::<i64>::try_from(&loops.senders).unwrap(), Vec::<i64>::try_from(&libtorch.senders).unwrap());
+        assert_eq!(loops.num_nodes, libtorch.num_nodes);
+        let diff = (&loops.features - &libtorch.features).abs().max().double_value(&[]);
         assert!(diff < 1e-6, "features differ by {diff}");
         // Positions that need a gradient take the libtorch form, whose features carry it.
         let q = p.set_requires_grad(true);
         let g = radius_graph(&q, 0.15);
         assert!(g.features.requires_grad());
-        assert_eq!(g.num_edges(), direct.num_edges());
+        assert_eq!(g.num_edges(), loops.num_edges());
     }
 
     #[test]

@@ -1,24 +1,37 @@
-//! The learned models of RoboPack (paper section 3, appendix A), on libtorch through tch.
+//! The learned models of RoboPack (paper section 3, appendix A), on libtorch through tch, one
+//! module per component of the paper:
+//! - tactile autoencoder: [`tactile_ae`], with its training loop and checkpoints;
+//! - particle graph: [`graph`], the batched radius graph over object and tool particles;
+//! - graph network: [`config`] (what a dynamics model and a scene are) and [`graph_network`],
+//!   the network the estimator and the predictor share, with [`fused`], its CPU kernels at
+//!   inference;
+//! - state estimator: [`estimator`], the graph network with the LSTM physics vectors;
+//! - dynamics predictor: [`predictor`], one step and the planner's rollouts;
+//! - checkpoint: [`checkpoint`], loading and saving without the training code;
+//! - training: [`data`] (sequences cut from episodes), [`training`] (the joint training loop),
+//!   [`adam`] (an optimiser whose state is saved) and [`rng`] (the seeded generators);
+//! - metrics: [`metrics`], the prediction errors of the paper's table 1.
 //!
-//! This crate starts with the pieces every model is built from: [`mlp::Mlp`], the multi-layer
-//! perceptron of the tactile autoencoder (2 layers, hidden 32) and of the graph network's node,
-//! edge and effect encoders (3 layers, width 150), and [`device`], which turns a config string
-//! into a tch device with a clear error when CUDA is asked for but absent; and
-//! [`tactile_ae`], the tactile autoencoder with its training loop and checkpoints; [`graph`], the
-//! batched radius graph over object and tool particles; [`dynamics`], the state estimator (with
-//! its LSTM physics vectors) and the dynamics predictor; [`data`] and [`training`], sequences
-//! cut from episodes and the joint training loop.
+//! Built on [`mlp`] (the multi-layer perceptron every model uses), [`device`] (a config string
+//! to a tch device), [`alloc`] (keeping freed tensor memory in the process) and [`task`] (the
+//! paper's two tasks).
 
 pub mod adam;
 pub mod alloc;
+pub mod checkpoint;
+pub mod config;
 pub mod data;
 pub mod device;
-pub mod dynamics;
+pub mod estimator;
 pub mod fused;
 pub mod graph;
+pub mod graph_network;
 pub mod metrics;
 pub mod mlp;
+pub mod predictor;
+pub mod rng;
 pub mod tactile_ae;
+pub mod task;
 pub mod training;
 
 /// Tests that draw from libtorch's global generator (random initial weights, `randn`) hold this

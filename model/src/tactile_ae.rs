@@ -15,6 +15,7 @@ use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
 use crate::mlp::{Activation, Mlp, MlpConfig};
+use crate::rng::Rng;
 use crate::ModelError;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -128,17 +129,11 @@ pub fn train(
         return Err(ModelError::Config("no training samples".into()));
     }
     let mut opt = nn::Adam::default().build(vs, cfg.learning_rate)?;
-    let mut state = seed ^ 0x2545_f491_4f6c_dd1d;
+    let mut rng = Rng::from_state(seed ^ 0x2545_f491_4f6c_dd1d);
     let mut losses = Vec::with_capacity(epochs);
     for epoch in 0..epochs {
-        // Fisher-Yates with a xorshift generator owned by this call.
         let mut order: Vec<i64> = (0..n).collect();
-        for i in (1..order.len()).rev() {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            order.swap(i, (state % (i as u64 + 1)) as usize);
-        }
+        rng.shuffle(&mut order);
         let index = Tensor::from_slice(&order).to_device(data.device());
         let shuffled = data.index_select(0, &index);
         let (mut total, mut batches) = (0.0, 0);

@@ -11,147 +11,21 @@
 //!
 //! With [`TrainConfig::burn_in`] (not in the paper) each window starts from the memory the
 //! estimator built along its episode up to the window ([`burn_in`]) instead of from nothing.
-//! With [`TrainConfig::shuffle_physics_by_box`] (the authors' public code) the predictor of each
+//! With [`TrainConfig::shuffle_physics`] (the authors' public code) the predictor of each
 //! window is handed the physics vector of a window of the same box ([`same_box_partners`]).
 
-use std::path::{Path, PathBuf};
-
-use serde::{Deserialize, Serialize};
 use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 use crate::adam::Adam;
+use crate::rng::Rng;
+use crate::checkpoint::Dynamics;
 use crate::data::{windows, EpisodeData, SequenceBatch, StepData, Window};
-use crate::dynamics::{sample_physics0, DynamicsConfig, Estimator, EstimatorState, Predictor, SceneLayout, TouchStep};
-use crate::ModelError;
+use crate::estimator::{sample_physics0, EstimatorState, TouchStep};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrainConfig {
-    pub sequence_len: usize,
-    /// Windows start this many steps apart.
-    pub stride: usize,
-    pub batch_size: usize,
-    pub learning_rate: f64,
-    pub plateau_factor: f64,
-    pub plateau_patience: usize,
-    /// The "RoboPack (no tactile)" ablation: tactile codes are zeroed.
-    pub no_tactile: bool,
-    pub seed: u64,
-    /// Train on the push phases only: the steps where the tools are within this height (metres)
-    /// of their lowest point in the episode (see [`EpisodeData::push_phase`]). `None` (what
-    /// checkpoints written before this option read as): every recorded step.
-    pub push_band_m: Option<f32>,
-    /// A diagnostic, not the paper's method (`robopack train --oracle-physics`). When not empty,
-    /// the physics vector the estimator starts from and the predictor is given is the one-hot
-    /// code of the episode's scenario in this list ([`oracle_physics`]) instead of the estimated
-    /// one: how much a physics vector that knows the box is worth to the prediction. Empty (and
-    /// what checkpoints written before this option read as): the estimated physics.
-    pub oracle_scenarios: Vec<String>,
-    /// An auxiliary objective, not in the paper (`robopack train --touch-loss-weight W`): at every
-    /// step the predictor takes, its touch head ([`DynamicsConfig::touch_head`]) predicts the
-    /// tactile codes the tool nodes read after the step, and the loss adds `W` x that
-    /// prediction's mean squared error (codes are the autoencoder's units; `W` is in m^2 per
-    /// code unit^2, so W = 1e-5 makes a code MSE of 1 weigh as much as a position MSE of
-    /// 10 mm^2). The predictor sees no touch, so what it can know of how hard a box presses back
-    /// reaches it through the physics vectors the estimator built from the touch history. With
-    /// `no_tactile` the codes it predicts are zeroed too. 0 (and what checkpoints written before
-    /// this option read as): off. The validation loss stays the position MSE alone.
-    pub touch_loss_weight: f64,
-    /// Not in the paper (`robopack train --burn-in`): before each window, the estimator runs
-    /// without gradients along the window's episode from its first step up to the window's
-    /// start ([`burn_in`]), and the window starts from the physics vector and LSTM memory built
-    /// there instead of `xi_0` and a zero state (truncated backpropagation through time). The
-    /// paper's windows start from nothing, so the memory never holds more than 24 steps of touch
-    /// in training, while at deployment (and in `eval-latents`) it runs along the whole episode.
-    /// `false` (and what checkpoints written before this option read as): the paper's windows.
-    pub burn_in: bool,
-    /// From the authors' public code, where the paper is silent (`robopack train
-    /// --shuffle-physics`): in each training batch, before the predictor takes over, the physics
-    /// vectors are permuted at random among the windows whose episodes have the same scenario
-    /// (box type), so each window may be predicted with the estimate another window of the same
-    /// box reached ([`same_box_partners`], [`run_sequence_with_partners`]). What the estimator
-    /// keeps of one episode alone (the rod's pose in the grip, say) is then worth less than what
-    /// every episode of a box shares. It uses the scenario labels in training only, not the
-    /// physics vector's values; validation and evaluation do not shuffle. `false` (and what
-    /// checkpoints written before this option read as): each window keeps its own estimate.
-    pub shuffle_physics_by_box: bool,
-}
+pub mod run;
 
-impl Default for TrainConfig {
-    fn default() -> Self {
-        TrainConfig { sequence_len: 25, stride: 2, batch_size: 4, learning_rate: 5e-4, plateau_factor: 0.8, plateau_patience: 3, no_tactile: false, seed: 0, push_band_m: None, oracle_scenarios: Vec::new(), touch_loss_weight: 0.0, burn_in: false, shuffle_physics_by_box: false }
-    }
-}
-
-/// The estimator and predictor in one VarStore (keys `estimator.*`, `predictor.*`).
-pub struct Dynamics {
-    pub vs: nn::VarStore,
-    pub estimator: Estimator,
-    pub predictor: Predictor,
-    pub config: DynamicsConfig,
-    pub layout: SceneLayout,
-}
-
-impl Dynamics {
-    pub fn new(config: &DynamicsConfig, layout: SceneLayout, device: Device) -> Result<Dynamics, ModelError> {
-        let vs = nn::VarStore::new(device);
-        let estimator = Estimator::new(&(vs.root() / "estimator"), config, layout)?;
-        let predictor = Predictor::new(&(vs.root() / "predictor"), config, layout)?;
-        Ok(Dynamics { vs, estimator, predictor, config: config.clone(), layout })
-    }
-}
-
-/// What is stored next to the weights (`<stem>.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DynamicsCheckpointMeta {
-    pub task: String,
-    pub dynamics: DynamicsConfig,
-    pub layout: SceneLayout,
-    pub train: TrainConfig,
-    /// The tactile autoencoder whose codes the model was trained on.
-    pub tactile_checkpoint: String,
-    pub epochs: usize,
-    pub learning_rate: f64,
-    /// Per epoch: (training loss, validation loss), both MSE in mm^2.
-    pub history: Vec<(f64, f64)>,
-    pub best_validation: f64,
-    pub train_episodes: Vec<String>,
-    pub validation_episodes: Vec<String>,
-    pub seconds: f64,
-}
-
-/// `<stem>.safetensors`, `<stem>.json`: the extensions are appended, so a stem may hold dots
-/// (`box_pushing.last`).
-fn paths(stem: &Path) -> (PathBuf, PathBuf) {
-    let with = |ext: &str| {
-        let mut s = stem.as_os_str().to_owned();
-        s.push(".");
-        s.push(ext);
-        PathBuf::from(s)
-    };
-    (with("safetensors"), with("json"))
-}
-
-pub fn save(model: &Dynamics, meta: &DynamicsCheckpointMeta, stem: &Path) -> Result<(), ModelError> {
-    let (w, m) = paths(stem);
-    if let Some(dir) = stem.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| ModelError::Config(format!("{}: {e}", dir.display())))?;
-    }
-    model.vs.save(&w)?;
-    let json = serde_json::to_string_pretty(meta).map_err(|e| ModelError::Config(e.to_string()))?;
-    std::fs::write(&m, json).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))
-}
-
-pub fn load(stem: &Path, device: Device) -> Result<(Dynamics, DynamicsCheckpointMeta), ModelError> {
-    let (w, m) = paths(stem);
-    let text = std::fs::read_to_string(&m).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))?;
-    let meta: DynamicsCheckpointMeta = serde_json::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", m.display())))?;
-    let mut model = Dynamics::new(&meta.dynamics, meta.layout, device)?;
-    model.vs.load(&w).map_err(|e| ModelError::Config(format!("{} does not fit the config in {}: {e}", w.display(), m.display())))?;
-    Ok((model, meta))
-}
+pub use crate::config::train::{Preset, TrainConfig};
 
 /// Predicted object particles `[B, L-1, O*P, 3]` for steps 1..L of a batch, with history `k`,
 /// and the physics vectors the predictor was given.
@@ -258,7 +132,7 @@ pub fn run_sequence(model: &Dynamics, batch: &SequenceBatch, ks: &[usize], no_ta
     run_sequence_with_partners(model, batch, ks, no_tactile, physics0, given, touch, memory, None)
 }
 
-/// [`run_sequence`]; with `partners` ([`TrainConfig::shuffle_physics_by_box`]) sequence `i` is
+/// [`run_sequence`]; with `partners` ([`TrainConfig::shuffle_physics`]) sequence `i` is
 /// predicted with the physics vectors sequence `partners[i]` holds when `i` leaves its history
 /// (after step `ks[i]`), frozen from then on, instead of its own; [`SequenceRun::physics`] is
 /// then what each sequence was (or would have been) given. `given` takes precedence.
@@ -390,7 +264,7 @@ pub fn oracle_physics(episodes: &[EpisodeData], windows: &[Window], scenarios: &
 
 /// A random permutation of a batch's windows that moves each only among the windows whose
 /// episodes have its scenario (box type), shuffled with `rng` (see
-/// [`TrainConfig::shuffle_physics_by_box`]): entry `i` is the window whose physics window `i` is
+/// [`TrainConfig::shuffle_physics`]): entry `i` is the window whose physics window `i` is
 /// predicted with. A window alone with its scenario in the batch keeps its own.
 pub fn same_box_partners(episodes: &[EpisodeData], windows: &[Window], rng: &mut Rng) -> Vec<i64> {
     let mut partners: Vec<i64> = (0..windows.len() as i64).collect();
@@ -407,42 +281,6 @@ pub fn same_box_partners(episodes: &[EpisodeData], windows: &[Window], rng: &mut
         }
     }
     partners
-}
-
-/// SplitMix64's finaliser, for seeds that callers number consecutively (one per window or
-/// episode): nearby seeds become unrelated states, where an xorshift stream started from them
-/// directly gives related first outputs. Never 0 (an xorshift state must not be).
-pub fn mix_seed(seed: u64) -> u64 {
-    let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    (z ^ (z >> 31)) | 1
-}
-
-/// A small seeded generator for shuffles and k draws (not libtorch's global one).
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed ^ 0x2545_f491_4f6c_dd1d | 1)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n.max(1) as u64) as usize
-    }
-
-    pub fn shuffle<T>(&mut self, v: &mut [T]) {
-        for i in (1..v.len()).rev() {
-            v.swap(i, self.below(i + 1));
-        }
-    }
 }
 
 /// Reduce-on-plateau: the rate is multiplied by `factor` after `patience` epochs without a new best.
@@ -535,7 +373,7 @@ pub fn train_epoch(
         let physics0 = sample_physics0(chunk.len() as i64, model.layout.objects, model.config.physics_dim, model.config.physics_init_std, rng.next_u64(), device);
         let oracle = oracle_physics(episodes, chunk, &cfg.oracle_scenarios, model.layout.objects, model.config.physics_dim, device);
         let memory = cfg.burn_in.then(|| burn_in(model, episodes, chunk, cfg.no_tactile, &physics0));
-        let partners = cfg.shuffle_physics_by_box.then(|| same_box_partners(episodes, chunk, rng));
+        let partners = cfg.shuffle_physics.then(|| same_box_partners(episodes, chunk, rng));
         let (position, touch_mse) = sequence_losses(model, &batch, &ks, cfg.no_tactile, &physics0, oracle.as_ref(), touch, memory.as_ref(), partners.as_deref());
         total += position.double_value(&[]) * 1e6;
         let loss = match touch_mse {
@@ -566,13 +404,6 @@ pub fn optimizer(model: &Dynamics, lr: f64) -> Adam {
     Adam::new(&model.vs, lr)
 }
 
-/// Where the optimiser state of a checkpoint stem lives: `STEM.adam.safetensors`.
-pub fn optimizer_path(stem: &Path) -> PathBuf {
-    let mut s = stem.as_os_str().to_owned();
-    s.push(".adam.safetensors");
-    PathBuf::from(s)
-}
-
 /// Overall mean of a tensor as f64 (helper for reports).
 pub fn mean(t: &Tensor) -> f64 {
     t.mean(Kind::Double).double_value(&[])
@@ -581,6 +412,7 @@ pub fn mean(t: &Tensor) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{DynamicsConfig, SceneLayout};
 
     /// A box of 20 particles in a row, pushed by two tools that move 5 mm a step along x.
     fn episode(steps: usize) -> EpisodeData {

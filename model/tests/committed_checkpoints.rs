@@ -46,20 +46,29 @@ fn the_inference_wrapper_normalises_like_training_and_batches() {
 
 #[test]
 fn committed_dynamics_checkpoints_load_and_predict() {
-    use robopack_model::dynamics::{sample_physics0, TouchStep};
-    use robopack_model::training;
+    use robopack_model::estimator::{sample_physics0, TouchStep};
+    use robopack_model::checkpoint;
+    use robopack_model::task::Task;
     use tch::{Kind, Tensor};
-    // box_pushing_rod has the rod as a third tool (`--held-object-particles`).
+    // box_pushing_rod has the rod as a third tool (`held_object_particles`).
     for (stem, task, objects_in_scene, tool_count, no_tactile) in [
-        ("box_pushing", "box_pushing", 1, 2, false),
-        ("box_pushing_no_tactile", "box_pushing", 1, 2, true),
-        ("dense_packing", "dense_packing", 6, 2, false),
-        ("dense_packing_no_tactile", "dense_packing", 6, 2, true),
-        ("box_pushing_rod", "box_pushing", 1, 3, false),
+        ("box_pushing", Task::BoxPushing, 1, 2, false),
+        ("box_pushing_no_tactile", Task::BoxPushing, 1, 2, true),
+        ("dense_packing", Task::DensePacking, 6, 2, false),
+        ("dense_packing_no_tactile", Task::DensePacking, 6, 2, true),
+        ("box_pushing_rod", Task::BoxPushing, 1, 3, false),
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints/dynamics").join(stem);
-        let (model, meta) = training::load(&path, Device::Cpu).unwrap_or_else(|e| panic!("{stem}: {e}"));
-        assert_eq!((meta.task.as_str(), meta.train.no_tactile), (task, no_tactile));
+        let (model, meta) = checkpoint::load(&path, Device::Cpu).unwrap_or_else(|e| panic!("{stem}: {e}"));
+        assert_eq!((meta.config.task, meta.config.no_tactile), (task, no_tactile));
+        // The record says what it was trained on: the simulator's particles, and the rod as a
+        // graph object exactly where the scene has a third tool.
+        assert_eq!(meta.schema_version, checkpoint::SCHEMA_VERSION, "{stem}");
+        assert!(meta.config.ground_truth, "{stem}");
+        assert_eq!(meta.config.held_object_particles, tool_count == 3, "{stem}");
+        // The latest epoch of the run reads as well.
+        let last = checkpoint::load_meta(&checkpoint::last_stem(&path)).unwrap_or_else(|e| panic!("{stem}.last: {e}"));
+        assert_eq!(last.config.model, meta.config.model, "{stem}");
         assert_eq!((meta.layout.objects, meta.layout.tools, meta.layout.points), (objects_in_scene, tool_count, 20));
         assert!(meta.best_validation.is_finite() && meta.epochs > 0, "{stem}: {meta:?}");
         // Objects 10 cm apart in a row (a box, or the tray's objects), each a 5 x 4 grid of
@@ -72,7 +81,7 @@ fn committed_dynamics_checkpoints_load_and_predict() {
         let tools = Tensor::from_slice(&(0..t).flat_map(|i| [0.40, -0.03 + 0.0015 * i as f32, 0.03]).collect::<Vec<f32>>()).view([1, t, 3]);
         let tools_now = &tools + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
         let codes = Tensor::zeros([1, t, 5], (Kind::Float, Device::Cpu));
-        let physics0 = sample_physics0(1, objects_in_scene, meta.dynamics.physics_dim, 0.1, 0, Device::Cpu);
+        let physics0 = sample_physics0(1, objects_in_scene, meta.config.model.physics_dim, 0.1, 0, Device::Cpu);
         let state = tch::no_grad(|| model.estimator.step(&model.estimator.initial_state(&objects, &physics0), &TouchStep { tools_prev: &tools, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes }));
         let moved = (&state.objects - &objects).abs().max().double_value(&[]);
         assert!(moved.is_finite() && moved < 0.05 + 0.03, "{stem}: moved {moved}");

@@ -2,8 +2,11 @@
 //! (random history length, estimator then predictor): the loss must fall by 100x.
 
 use robopack_model::data::{EpisodeData, SequenceBatch, StepData, Window};
-use robopack_model::dynamics::{sample_physics0, DynamicsConfig, SceneLayout};
-use robopack_model::training::{optimizer, sequence_loss, Dynamics, Rng};
+use robopack_model::config::{DynamicsConfig, SceneLayout};
+use robopack_model::estimator::sample_physics0;
+use robopack_model::checkpoint::Dynamics;
+use robopack_model::rng::Rng;
+use robopack_model::training::{optimizer, sequence_loss};
 use tch::Device;
 
 /// 12 steps: two bubbles move +4 mm in x per step; the box, 8 mm ahead, is reached at step 2 and

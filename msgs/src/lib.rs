@@ -8,11 +8,13 @@
 //!
 //! Also here: CDR encoding with the encapsulation header ([`cdr`]), typed topic constants and QoS
 //! profiles ([`topics`], [`qos`]), PointCloud2 column helpers ([`pointcloud`]), the `.msg` parser
-//! ([`msg_spec`]) and the registry from type names to CDR <-> YAML conversion ([`registry`]).
+//! ([`msg_spec`]), the registry from type names to CDR <-> YAML conversion ([`registry`]), and the
+//! checked conversions between geometry_msgs and nalgebra ([`geometry`]).
 //!
 //! Left out: wide strings, bounded sequences and the other IDL features no message here uses.
 
 pub mod cdr;
+pub mod geometry;
 pub mod msg_spec;
 pub mod pointcloud;
 pub mod qos;
@@ -49,6 +51,8 @@ pub enum MsgError {
     UnknownType(String),
     #[error("PointCloud2: {0}")]
     Cloud(#[from] pointcloud::CloudError),
+    #[error("{0}")]
+    Geometry(#[from] geometry::GeometryError),
     #[error("{0}")]
     Spec(String),
 }

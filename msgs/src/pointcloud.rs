@@ -20,7 +20,7 @@ pub enum CloudError {
     #[error("data is {got} bytes but the layout needs {needed} (height {height} x row_step {row_step})")]
     ShortBuffer { needed: usize, got: usize, height: u32, row_step: u32 },
     #[error("field '{name}' at offset {offset} + {size} bytes does not fit in point_step {point_step}")]
-    FieldOutsidePoint { name: String, offset: u32, size: usize, point_step: u32 },
+    FieldOutsidePoint { name: String, offset: u32, size: u64, point_step: u32 },
     #[error("row_step {row_step} is less than width {width} x point_step {point_step}")]
     BadRowStep { row_step: u32, width: u32, point_step: u32 },
     #[error("big-endian clouds are not supported (is_bigendian = true)")]
@@ -29,6 +29,10 @@ pub enum CloudError {
     LengthMismatch { name: String, expected: usize, got: usize },
     #[error("column '{name}' is given twice")]
     DuplicateField { name: String },
+    #[error("{points} points of {point_step} bytes do not fit a PointCloud2 (width and row_step are u32)")]
+    TooLarge { points: usize, point_step: u64 },
+    #[error("height {height} x row_step {row_step} bytes overflows the address space")]
+    SizeOverflow { height: u32, row_step: u32 },
 }
 
 /// A scalar type a PointCloud2 column can hold.
@@ -100,8 +104,14 @@ impl<'a> CloudBuilder<'a> {
         CloudBuilder { points, fields: Vec::new(), writers: Vec::new(), point_step: 0 }
     }
 
-    /// Appends a column; it must hold exactly one value per point.
+    /// Appends a column; it must hold exactly one value per point, and the points must still fit
+    /// the message's u32 `width` and `row_step` (checked here, so that `build` cannot overflow).
     pub fn column<T: CloudScalar>(mut self, name: &str, values: &'a [T]) -> Result<Self, CloudError> {
+        let point_step = self.point_step as u64 + T::SIZE as u64;
+        let fits = u32::try_from(self.points).is_ok() && (self.points as u64).checked_mul(point_step).is_some_and(|row| row <= u32::MAX as u64);
+        if !fits {
+            return Err(CloudError::TooLarge { points: self.points, point_step });
+        }
         if values.len() != self.points {
             return Err(CloudError::LengthMismatch { name: name.into(), expected: self.points, got: values.len() });
         }
@@ -115,7 +125,8 @@ impl<'a> CloudBuilder<'a> {
         Ok(self)
     }
 
-    /// Lays the columns out point by point.
+    /// Lays the columns out point by point. With no column at all the cloud has no layout
+    /// to check; its `width` is then the point count cut to u32.
     pub fn build(self, header: Header) -> PointCloud2 {
         let step = self.point_step as usize;
         let mut data = vec![0u8; step * self.points];
@@ -139,9 +150,10 @@ impl<'a> CloudBuilder<'a> {
 }
 
 impl PointCloud2 {
-    /// Number of points (`width x height`).
+    /// Number of points (`width x height`). The product always fits a u64; only where `usize`
+    /// is 32 bits can it be too large, and such a cloud could not be in memory (saturates).
     pub fn len(&self) -> usize {
-        self.width as usize * self.height as usize
+        usize::try_from(self.width as u64 * self.height as u64).unwrap_or(usize::MAX)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -197,8 +209,9 @@ impl PointCloud2 {
     /// Checks that every field fits in a point, points fit in a row, and rows fit in the data.
     pub fn check_layout(&self) -> Result<(), CloudError> {
         for f in &self.fields {
-            let size = datatype_size(f.datatype) * f.count as usize;
-            if f.offset as usize + size > self.point_step as usize {
+            // At most 8 x (2^32 - 1) + 2^32 - 1: no u64 overflow.
+            let size = datatype_size(f.datatype) as u64 * f.count as u64;
+            if f.offset as u64 + size > self.point_step as u64 {
                 return Err(CloudError::FieldOutsidePoint {
                     name: f.name.clone(),
                     offset: f.offset,
@@ -210,7 +223,9 @@ impl PointCloud2 {
         if (self.row_step as u64) < self.width as u64 * self.point_step as u64 {
             return Err(CloudError::BadRowStep { row_step: self.row_step, width: self.width, point_step: self.point_step });
         }
-        let needed = self.height as usize * self.row_step as usize;
+        let needed = (self.height as usize)
+            .checked_mul(self.row_step as usize)
+            .ok_or(CloudError::SizeOverflow { height: self.height, row_step: self.row_step })?;
         if self.data.len() < needed {
             return Err(CloudError::ShortBuffer {
                 needed,
@@ -270,6 +285,17 @@ mod tests {
         let mut outside = c;
         outside.fields[3].offset = 14;
         assert!(matches!(outside.read_column::<f32>("x"), Err(CloudError::FieldOutsidePoint { .. })));
+    }
+
+    #[test]
+    fn builder_rejects_a_cloud_too_large_for_its_u32_sizes() {
+        // 2^30 points x 4 bytes = 2^32 > u32::MAX: row_step would overflow. Checked before the
+        // column's length, so the test needs no 4 GB column.
+        let e = CloudBuilder::new(1 << 30).column("x", &[0.0f32; 0]).err();
+        assert_eq!(e, Some(CloudError::TooLarge { points: 1 << 30, point_step: 4 }));
+        // One point of three 4-byte columns is fine: point_step 12.
+        let b = CloudBuilder::new(1).column("x", &[0.0f32]).unwrap().column("y", &[0.0f32]).unwrap().column("z", &[0.0f32]).unwrap();
+        assert_eq!(b.build(Header::default()).row_step, 12);
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! robopack_msgs: the project's own messages (interface package in `msgs/robopack_msgs/`).
 
-use crate::geometry_msgs::{Point, Vector3};
+use crate::geometry_msgs::{Point, Pose, Vector3};
 use crate::msg_spec::srv_part;
 use crate::sensor_msgs::PointCloud2;
 use crate::std_msgs::Header;
@@ -65,6 +65,9 @@ ros_message! {
         definition = include_str!("../robopack_msgs/msg/ActionPlan.msg"), {
         pub header: Header,
         pub estimate_step: u32,
+        /// End-effector poses to visit before the first step (the approach the model does not
+        /// predict: lift, move above the push's start, descend).
+        pub approach: Vec<Pose>,
         pub steps: Vec<ActionStep>,
         pub steps_to_execute: u32,
         pub predicted_cost: f32,

@@ -90,6 +90,12 @@ pub const EQUILIBRIUM_POSE: Topic<PoseStamped> =
 /// franka_ros2's measured end-effector pose.
 pub const CURRENT_POSE: Topic<PoseStamped> =
     Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
+/// crisp_controllers' Cartesian controller target (the controller in the root namespace; it
+/// ignores the topic while it has more than one publisher).
+pub const CRISP_TARGET_POSE: Topic<PoseStamped> = Topic::new("/target_pose", qos::RELIABLE);
+/// crisp_controllers' pose broadcaster. Best effort, so that it matches a publisher of either
+/// reliability.
+pub const CRISP_CURRENT_POSE: Topic<PoseStamped> = Topic::new("/current_pose", qos::SENSOR_DATA);
 
 /// Ground truth of the simulated world, for evaluation only (no node but evaluation reads it):
 /// the objects' true surface particles (x y z object, fixed correspondence), their poses
@@ -101,7 +107,7 @@ pub const SIM_SCENARIO: Topic<crate::std_msgs::String> = Topic::new("/sim/scenar
 /// The QoS a topic of the graph is published with, by name: what recorders and players use for
 /// topics they know only by name. Unknown topics get best effort, which matches any publisher.
 pub fn qos_for(name: &str) -> Qos {
-    let known: [(&str, Qos); 14] = [
+    let known: [(&str, Qos); 16] = [
         ("/sim/particles", SIM_PARTICLES.qos),
         ("/sim/object_poses", SIM_OBJECT_POSES.qos),
         ("/sim/scenario", SIM_SCENARIO.qos),
@@ -116,6 +122,8 @@ pub fn qos_for(name: &str) -> Qos {
         ("/robopack/plan", PLAN.qos),
         ("/cartesian_impedance_example_controller/equilibrium_pose", EQUILIBRIUM_POSE.qos),
         ("/franka_robot_state_broadcaster/current_pose", CURRENT_POSE.qos),
+        ("/target_pose", CRISP_TARGET_POSE.qos),
+        ("/current_pose", CRISP_CURRENT_POSE.qos),
     ];
     if let Some((_, q)) = known.iter().find(|(n, _)| *n == name) {
         return *q;
@@ -153,6 +161,8 @@ mod tests {
             (PLAN.name.to_string(), PLAN.qos),
             (EQUILIBRIUM_POSE.name.to_string(), EQUILIBRIUM_POSE.qos),
             (CURRENT_POSE.name.to_string(), CURRENT_POSE.qos),
+            (CRISP_TARGET_POSE.name.to_string(), CRISP_TARGET_POSE.qos),
+            (CRISP_CURRENT_POSE.name.to_string(), CRISP_CURRENT_POSE.qos),
             (SIM_PARTICLES.name.to_string(), SIM_PARTICLES.qos),
             (SIM_OBJECT_POSES.name.to_string(), SIM_OBJECT_POSES.qos),
             (SIM_SCENARIO.name.to_string(), SIM_SCENARIO.qos),

@@ -31,6 +31,14 @@ pub trait Sink {
     fn emit<M: RosMessage>(&mut self, topic: &Topic<M>, stamp: Time, msg: M);
 }
 
+/// Drops every message: for runs that only read the world ([`crate::push_response`]) or render
+/// on demand ([`crate::snapshot`]).
+pub struct Discard;
+
+impl Sink for Discard {
+    fn emit<M: RosMessage>(&mut self, _: &Topic<M>, _: Time, _: M) {}
+}
+
 /// Which task and scene an episode simulates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scenario {

@@ -13,7 +13,11 @@
 //! - [`particles`]: ground-truth surface particles with fixed correspondence;
 //! - [`episode`]: an episode with every sensor on its topic and rate, emitted into a [`episode::Sink`];
 //! - [`scripted`]: pushes as macro-actions (direction, contact point, length) turned into waypoints;
-//! - [`picture`]: PNG pictures of frames, depth and flow.
+//! - [`picture`]: PNG pictures of frames, depth and flow;
+//! - [`collect`]: the data-collection policies (random pushes) and episode (`robopack collect`);
+//! - [`push_response`]: how each box moves, and what a perfect touch sensor reads, under the
+//!   same push (`robopack sim push-response`);
+//! - [`snapshot`]: pictures of the sensors in the middle of a push (`robopack sim snapshot`).
 //!
 //! Why rapier: a maintained pure-Rust engine (no C++ toolchain beyond what tch needs), with a
 //! deterministic mode (`enhanced-determinism`) so that a seed reproduces an episode bit for bit,
@@ -23,11 +27,17 @@
 
 pub mod bubble;
 pub mod camera;
+pub mod collect;
 pub mod episode;
+mod error;
 pub mod particles;
 pub mod picture;
+pub mod push_response;
 pub mod rng;
-pub mod scripted;
 pub mod scene;
+pub mod scripted;
 pub mod shapes;
+pub mod snapshot;
 pub mod world;
+
+pub use error::SimError;

@@ -104,6 +104,19 @@ pub enum SupportFriction {
     Distributed,
 }
 
+impl std::str::FromStr for SupportFriction {
+    type Err = crate::SimError;
+
+    /// `distributed` or `contact` (`--support-friction`).
+    fn from_str(name: &str) -> Result<SupportFriction, crate::SimError> {
+        match name {
+            "distributed" => Ok(SupportFriction::Distributed),
+            "contact" => Ok(SupportFriction::Contact),
+            other => Err(crate::SimError::UnknownName { flag: "--support-friction", expected: "distributed or contact", name: other.to_string() }),
+        }
+    }
+}
+
 /// Cells of the box's floor in [`SupportFriction::Distributed`]: along x, along y.
 pub const SUPPORT_CELLS: [usize; 2] = [6, 3];
 
@@ -724,6 +737,30 @@ mod tests {
         assert!(yaw_from_franka(&tilted, 0.1).is_none());
         // The gripper's z axis points down.
         assert!(((franka_orientation(0.7) * Vector3::z()).z + 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_cells_load_is_the_shell_share_plus_the_weights_standing_on_it() {
+        let loads = support_loads(BoxConfig::Box2);
+        let total: f32 = loads.iter().map(|l| l.1).sum();
+        assert!((total - BoxConfig::Box2.total_mass_kg()).abs() < 1e-5, "{total}");
+        // 6 x 3 cells, x fastest: the box's centre lies on the line between columns 2 and 3 of
+        // the middle row, so the 200 g weight's footprint splits evenly between cells 8 and 9.
+        let shell = crate::scene::BOX_SHELL_MASS_KG / 18.0;
+        let heavy: Vec<usize> = (0..18).filter(|&i| loads[i].1 > shell + 1e-6).collect();
+        assert_eq!(heavy, vec![8, 9], "{loads:?}");
+        assert!((loads[8].1 - shell - 0.1).abs() < 1e-5 && (loads[9].1 - shell - 0.1).abs() < 1e-5);
+        let corners = support_loads(BoxConfig::Box1);
+        let heavy: Vec<usize> = (0..18).filter(|&i| corners[i].1 > shell + 1e-6).collect();
+        assert_eq!(heavy, vec![0, 17], "opposite corners: {corners:?}");
+    }
+
+    #[test]
+    fn support_friction_parses_its_two_names_and_refuses_others_naming_the_flag() {
+        assert_eq!("contact".parse::<SupportFriction>(), Ok(SupportFriction::Contact));
+        assert_eq!("distributed".parse::<SupportFriction>(), Ok(SupportFriction::Distributed));
+        let e = "sticky".parse::<SupportFriction>().unwrap_err();
+        assert_eq!(e.to_string(), "--support-friction must be distributed or contact, got 'sticky'");
     }
 }
 

@@ -2,10 +2,10 @@
 //! reported end-effector pose composed with the bubble's extrinsic on /tf_static, as a consumer
 //! (the tactile encoder) will compute it.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
 
 use msgs::builtin_interfaces::Time;
-use msgs::geometry_msgs::{Pose, PoseStamped};
+use msgs::geometry_msgs::PoseStamped;
 use msgs::tf2_msgs::TFMessage;
 use msgs::topics::Topic;
 use msgs::RosMessage;
@@ -31,11 +31,6 @@ impl Sink for Frames {
     }
 }
 
-fn iso(p: &Pose) -> Isometry3<f32> {
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(p.orientation.w as f32, p.orientation.x as f32, p.orientation.y as f32, p.orientation.z as f32));
-    Isometry3::from_parts(Translation3::new(p.position.x as f32, p.position.y as f32, p.position.z as f32), q)
-}
-
 #[test]
 fn bubble_camera_pose_from_published_frames_matches_the_world() {
     for cfg in [EpisodeConfig::box_pushing(BoxConfig::Box2, 4), EpisodeConfig::dense_packing(4)] {
@@ -44,16 +39,12 @@ fn bubble_camera_pose_from_published_frames_matches_the_world() {
         while f.pose.is_none() {
             ep.step(&mut f);
         }
-        let ee = iso(&f.pose.unwrap().pose);
+        let ee: Isometry3<f32> = f.pose.unwrap().pose.try_into().expect("the world publishes unit quaternions");
         let tf = f.tf.unwrap();
         for b in [1u8, 2] {
             let t = tf.transforms.iter().find(|t| t.child_frame_id == format!("bubble_{b}_depth_optical_frame")).unwrap();
             assert_eq!(t.header.frame_id, "panda_hand_tcp");
-            let tr = &t.transform;
-            let extrinsic = iso(&Pose {
-                position: msgs::geometry_msgs::Point { x: tr.translation.x, y: tr.translation.y, z: tr.translation.z },
-                orientation: tr.rotation,
-            });
+            let extrinsic: Isometry3<f32> = t.transform.try_into().expect("the world publishes unit quaternions");
             let published = ee * extrinsic;
             let truth = ep.world().ee_pose() * BubbleModel::camera_in_ee(b, ep.world().held_object());
             assert!((published.translation.vector - truth.translation.vector).norm() < 1e-5, "bubble {b} position");

@@ -2,7 +2,7 @@
 
 use msgs::sensor_msgs::CameraInfo;
 use msgs::tf2_msgs::TFMessage;
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3};
 
 use crate::TrackerError;
 
@@ -71,23 +71,13 @@ pub fn camera_extrinsic(tf: &TFMessage, parent: &str, child: &str) -> Result<Iso
         .iter()
         .find(|t| t.header.frame_id == parent && t.child_frame_id == child)
         .ok_or_else(|| TrackerError::MissingTransform { parent: parent.into(), child: child.into() })?;
-    let (tr, q) = (&t.transform.translation, &t.transform.rotation);
-    let bad = |reason: String| TrackerError::BadTransform { parent: parent.into(), child: child.into(), reason };
-    let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-    if !norm.is_finite() || (norm - 1.0).abs() > 1e-3 {
-        return Err(bad(format!("rotation quaternion has norm {norm}")));
-    }
-    if !(tr.x.is_finite() && tr.y.is_finite() && tr.z.is_finite()) {
-        return Err(bad("translation is not finite".into()));
-    }
-    let rot = UnitQuaternion::new_unchecked(Quaternion::new(q.w, q.x, q.y, q.z)).cast::<f32>();
-    Ok(Isometry3::from_parts(Translation3::new(tr.x as f32, tr.y as f32, tr.z as f32), UnitQuaternion::new_normalize(rot.into_inner())))
+    Isometry3::try_from(t.transform).map_err(|e| TrackerError::BadTransform { parent: parent.into(), child: child.into(), reason: e.to_string() })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
     fn rig() -> Intrinsics {
         Intrinsics { width: 320, height: 240, fx: 280.0, fy: 280.0, cx: 159.5, cy: 119.5 }
@@ -114,6 +104,22 @@ mod tests {
         let p = k.back_project(10.0, 200.0, 0.8);
         let uv = k.project(&p).expect("in front");
         assert!((uv[0] - 10.0).abs() < 1e-4 && (uv[1] - 200.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_transform_with_a_bad_quaternion_is_rejected_naming_the_field() {
+        use msgs::geometry_msgs::{Quaternion, TransformStamped};
+        let tf = |rotation: Quaternion| {
+            let mut t = TransformStamped::default();
+            (t.header.frame_id, t.child_frame_id, t.transform.rotation) = ("base".into(), "cam".into(), rotation);
+            TFMessage { transforms: vec![t] }
+        };
+        let e = camera_extrinsic(&tf(Quaternion { w: f64::NAN, ..Default::default() }), "base", "cam").unwrap_err();
+        assert_eq!(e.to_string(), "transform 'base' -> 'cam': rotation.w is NaN");
+        // (0, 0, 0, 2): norm 2, rejected rather than normalised to the identity.
+        let e = camera_extrinsic(&tf(Quaternion { w: 2.0, ..Default::default() }), "base", "cam").unwrap_err();
+        assert!(e.to_string().contains("rotation is not a unit quaternion: norm 2"), "{e}");
+        assert!(camera_extrinsic(&tf(Quaternion::default()), "base", "cam").is_ok());
     }
 
     #[test]

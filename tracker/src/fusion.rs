@@ -73,7 +73,7 @@ pub struct Frame {
 
 impl View {
     fn index(&self, u: u32, v: u32) -> usize {
-        (v * self.intrinsics.width + u) as usize
+        v as usize * self.intrinsics.width as usize + u as usize
     }
 
     /// Label and depth of the pixel containing (u, v); `None` off the image.
@@ -151,8 +151,10 @@ fn decode(camera: usize, cam: &CameraInput) -> Result<View, TrackerError> {
             if (m.width, m.height) != (intrinsics.width, intrinsics.height) {
                 return Err(bad(format!("is {}x{}, camera_info says {}x{}", m.width, m.height, intrinsics.width, intrinsics.height)));
             }
-            let needed = m.channels * (m.width * m.height) as usize;
-            if m.channels == 0 || m.data.len() != needed {
+            // depth_m has one value per pixel of this size.
+            let needed = m.channels.checked_mul(depth_m.len());
+            if m.channels == 0 || Some(m.data.len()) != needed {
+                let needed = needed.map_or("more than a usize".to_string(), |n| n.to_string());
                 return Err(bad(format!("has {} values, {} channels x {}x{} needs {needed}", m.data.len(), m.channels, m.width, m.height)));
             }
             if m.data.iter().any(|x| !x.is_finite()) {

@@ -16,20 +16,18 @@ fn check(img: &Image, topic: &str, k: &Intrinsics, encoding: &'static str, bytes
     if bytes_per_pixel > 1 && encoding == "16UC1" && img.is_bigendian != 0 {
         return Err(TrackerError::Layout { topic: topic.into(), reason: "big-endian data".into() });
     }
-    if img.step < img.width * bytes_per_pixel {
-        return Err(TrackerError::Layout { topic: topic.into(), reason: format!("step {} < width {} x {bytes_per_pixel} bytes", img.step, img.width) });
-    }
-    let needed = img.step as usize * img.height as usize;
-    if img.data.len() < needed {
-        return Err(TrackerError::Layout { topic: topic.into(), reason: format!("data is {} bytes, step x height needs {needed}", img.data.len()) });
-    }
-    Ok(())
+    img.check_layout(bytes_per_pixel).map_err(|e| TrackerError::Layout { topic: topic.into(), reason: e.to_string() })
+}
+
+/// `width x height` of a checked image (its data holds at least that many bytes, so it fits).
+fn pixels(img: &Image) -> usize {
+    img.width as usize * img.height as usize
 }
 
 /// A 16UC1 depth image in millimetres as metres; 0 (no return) stays 0.
 pub fn depth_metres(img: &Image, topic: &str, k: &Intrinsics) -> Result<Vec<f32>, TrackerError> {
     check(img, topic, k, "16UC1", 2)?;
-    let mut out = Vec::with_capacity((img.width * img.height) as usize);
+    let mut out = Vec::with_capacity(pixels(img));
     for v in 0..img.height as usize {
         let row = &img.data[v * img.step as usize..];
         for u in 0..img.width as usize {
@@ -42,7 +40,7 @@ pub fn depth_metres(img: &Image, topic: &str, k: &Intrinsics) -> Result<Vec<f32>
 /// A mono8 label mask (0 background, k object k).
 pub fn labels(img: &Image, topic: &str, k: &Intrinsics) -> Result<Vec<u8>, TrackerError> {
     check(img, topic, k, "mono8", 1)?;
-    let mut out = Vec::with_capacity((img.width * img.height) as usize);
+    let mut out = Vec::with_capacity(pixels(img));
     for v in 0..img.height as usize {
         let start = v * img.step as usize;
         out.extend_from_slice(&img.data[start..start + img.width as usize]);
@@ -53,7 +51,7 @@ pub fn labels(img: &Image, topic: &str, k: &Intrinsics) -> Result<Vec<u8>, Track
 /// An rgb8 image as three channels in [0, 1], the fallback appearance feature.
 pub fn rgb_unit(img: &Image, topic: &str, k: &Intrinsics) -> Result<Vec<f32>, TrackerError> {
     check(img, topic, k, "rgb8", 3)?;
-    let mut out = Vec::with_capacity(3 * (img.width * img.height) as usize);
+    let mut out = Vec::with_capacity(3 * pixels(img));
     for v in 0..img.height as usize {
         let start = v * img.step as usize;
         out.extend(img.data[start..start + 3 * img.width as usize].iter().map(|&b| b as f32 / 255.0));

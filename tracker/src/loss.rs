@@ -61,7 +61,7 @@ impl<'a> ProblemView<'a> {
         let mut mask_pixels = Vec::new();
         for v in (0..k.height).step_by(stride as usize) {
             for u in (0..k.width).step_by(stride as usize) {
-                if view.labels[(v * k.width + u) as usize] == label {
+                if view.labels[v as usize * k.width as usize + u as usize] == label {
                     mask_pixels.push([u as f64, v as f64]);
                 }
             }

@@ -1,7 +1,9 @@
 //! Parameters of the point_tracker node (ROS parameter file or `-p name:=value`).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
+use msgs::geometry::{isometry_from_xyz_qxyzw, GeometryError};
+use nalgebra::Isometry3;
 use node_runtime::NodeConfig;
 use serde::Deserialize;
 use tracker::TrackerConfig;
@@ -93,7 +95,19 @@ impl NodeConfig for PointTrackerConfig {
             ("status_period_s", self.status_period_s),
         ])?;
         node_runtime::params::check_stale_after(self.stale_after_s, self.max_wait_s)?;
-        node_runtime::params::check_extrinsics(&self.extrinsics)
+        self.extrinsic_poses().map(|_| ()).map_err(|e| e.to_string())
+    }
+}
+
+impl PointTrackerConfig {
+    /// The `extrinsics` as poses, each checked by [`isometry_from_xyz_qxyzw`] (finite, unit
+    /// quaternion, never normalised); the error names the parameter
+    /// (`extrinsics.cam_0_color_optical_frame.qw is NaN`).
+    pub fn extrinsic_poses(&self) -> Result<HashMap<String, Isometry3<f32>>, GeometryError> {
+        self.extrinsics
+            .iter()
+            .map(|(frame, v)| Ok((frame.clone(), isometry_from_xyz_qxyzw(v).map_err(|e| e.within(&format!("extrinsics.{frame}")))?)))
+            .collect()
     }
 }
 

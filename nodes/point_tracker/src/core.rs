@@ -19,7 +19,7 @@ use msgs::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use msgs::std_msgs::Header;
 use msgs::tf2_msgs::TFMessage;
 use msgs::{cdr, topics};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3};
 use tracker::{camera_extrinsic, fuse, CameraInput, Intrinsics, Topic, Tracker, TrackerConfig, TrackerError};
 
 use crate::config::PointTrackerConfig;
@@ -82,15 +82,7 @@ impl CoreConfig {
             sync_tolerance_ns: ns(c.sync_tolerance_s),
             max_wait_ns: ns(c.max_wait_s),
             stale_after_ns: ns(c.stale_after_s),
-            // validate() checked length, finiteness and the quaternion's norm.
-            extrinsics: c
-                .extrinsics
-                .iter()
-                .map(|(frame, v)| {
-                    let q = UnitQuaternion::from_quaternion(Quaternion::new(v[6] as f32, v[3] as f32, v[4] as f32, v[5] as f32));
-                    (frame.clone(), Isometry3::from_parts(Translation3::new(v[0] as f32, v[1] as f32, v[2] as f32), q))
-                })
-                .collect(),
+            extrinsics: c.extrinsic_poses().unwrap_or_else(|e| panic!("{e} (CoreConfig::from_params needs a config that passed validate())")),
         }
     }
 }
@@ -248,14 +240,7 @@ fn check_image(img: &Image, topic: &str, kind: ImageKind) -> Result<(), InputErr
     if bpp > 1 && img.is_bigendian != 0 {
         return Err(input_error(topic, "big-endian data"));
     }
-    if img.step < img.width * bpp {
-        return Err(input_error(topic, format!("step {} < width {} x {bpp} bytes", img.step, img.width)));
-    }
-    let needed = img.step as usize * img.height as usize;
-    if img.data.len() < needed {
-        return Err(input_error(topic, format!("data is {} bytes, step x height needs {needed}", img.data.len())));
-    }
-    Ok(())
+    img.check_layout(bpp).map_err(|e| input_error(topic, e.to_string()))
 }
 
 impl TrackerCore {

@@ -1,8 +1,8 @@
 //! The node's logic without DDS: commands in, episode steps, resets.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use msgs::geometry_msgs::PoseStamped;
 use msgs::robopack_msgs::{ResetWorld_Request, ResetWorld_Response};
+use nalgebra::Isometry3;
 use sim::episode::{Episode, EpisodeConfig, Sink, BASE_FRAME};
 use sim::world::{yaw_from_franka, EeTarget};
 
@@ -17,18 +17,10 @@ pub fn target_from_command(msg: &PoseStamped) -> Result<EeTarget, String> {
     if !(msg.header.frame_id.is_empty() || msg.header.frame_id == BASE_FRAME) {
         return Err(format!("header.frame_id '{}' is not the base frame {BASE_FRAME}", msg.header.frame_id));
     }
-    let p = &msg.pose.position;
-    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
-        return Err("pose.position is not finite".into());
-    }
-    let o = &msg.pose.orientation;
-    let norm = (o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w).sqrt();
-    if !norm.is_finite() || (norm - 1.0).abs() > 1e-3 {
-        return Err(format!("pose.orientation is not a unit quaternion (norm {norm})"));
-    }
-    let q = UnitQuaternion::new_unchecked(Quaternion::new(o.w as f32, o.x as f32, o.y as f32, o.z as f32));
+    let pose = Isometry3::<f32>::try_from(msg.pose).map_err(|e| e.within("pose").to_string())?;
+    let q = pose.rotation;
     let yaw = yaw_from_franka(&q, MAX_TILT_RAD).ok_or("pose.orientation does not point the gripper down")?;
-    Ok(EeTarget { position: Vector3::new(p.x as f32, p.y as f32, p.z as f32), yaw_rad: yaw })
+    Ok(EeTarget { position: pose.translation.vector, yaw_rad: yaw })
 }
 
 pub struct SimCore {
@@ -96,13 +88,14 @@ impl SimCore {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use msgs::geometry_msgs::{Point, Pose, Quaternion as RosQ};
+    use msgs::geometry_msgs::{Point, Pose};
+    use nalgebra::UnitQuaternion;
     use sim::world::franka_orientation;
 
     fn cmd(frame: &str, q: UnitQuaternion<f32>) -> PoseStamped {
         let mut m = PoseStamped::default();
         m.header.frame_id = frame.into();
-        m.pose = Pose { position: Point { x: 0.5, y: 0.1, z: 0.2 }, orientation: RosQ { x: q.i as f64, y: q.j as f64, z: q.k as f64, w: q.w as f64 } };
+        m.pose = Pose { position: Point { x: 0.5, y: 0.1, z: 0.2 }, orientation: q.into() };
         m
     }
 

@@ -1,7 +1,9 @@
 //! Parameters of the tactile_encoder node (ROS parameter file or `-p name:=value`).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
+use msgs::geometry::{isometry_from_xyz_qxyzw, GeometryError};
+use nalgebra::Isometry3;
 use node_runtime::NodeConfig;
 use serde::Deserialize;
 
@@ -98,7 +100,19 @@ impl NodeConfig for TactileEncoderConfig {
             return Err(format!("fallback_depth_m must be > 0, got {}", self.fallback_depth_m));
         }
         node_runtime::params::check_stale_after(self.stale_after_s, self.max_wait_s)?;
-        node_runtime::params::check_extrinsics(&self.extrinsics)
+        self.extrinsic_poses().map(|_| ()).map_err(|e| e.to_string())
+    }
+}
+
+impl TactileEncoderConfig {
+    /// The `extrinsics` as poses, each checked by [`isometry_from_xyz_qxyzw`] (finite, unit
+    /// quaternion, never normalised); the error names the parameter
+    /// (`extrinsics.bubble_1_depth_optical_frame.qw is NaN`).
+    pub fn extrinsic_poses(&self) -> Result<HashMap<String, Isometry3<f32>>, GeometryError> {
+        self.extrinsics
+            .iter()
+            .map(|(frame, v)| Ok((frame.clone(), isometry_from_xyz_qxyzw(v).map_err(|e| e.within(&format!("extrinsics.{frame}")))?)))
+            .collect()
     }
 }
 

@@ -13,13 +13,13 @@
 use std::collections::{BTreeMap, HashMap, VecDeque};
 
 use msgs::builtin_interfaces::Time;
-use msgs::geometry_msgs::{PoseStamped, Quaternion, Transform};
+use msgs::geometry_msgs::PoseStamped;
 use msgs::pointcloud::{CloudBuilder, CloudError};
 use msgs::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use msgs::std_msgs::{Float32MultiArray, Header};
 use msgs::tf2_msgs::TFMessage;
 use msgs::topics;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3};
 use tactile::image::{DepthView, FlowView};
 use tactile::membrane::{membrane_points, Intrinsics, ParticlePixels};
 use tactile::signal::point_signals;
@@ -98,39 +98,9 @@ impl CoreConfig {
             stale_after_ns: ns(c.stale_after_s),
             pose_tolerance_ns: ns(c.pose_tolerance_s),
             fallback_depth_m: c.fallback_depth_m as f32,
-            // validate() checked length, finiteness and the quaternion's norm.
-            extrinsics: c
-                .extrinsics
-                .iter()
-                .map(|(frame, v)| {
-                    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[6] as f32, v[3] as f32, v[4] as f32, v[5] as f32));
-                    (frame.clone(), Isometry3::from_parts(Translation3::new(v[0] as f32, v[1] as f32, v[2] as f32), q))
-                })
-                .collect(),
+            extrinsics: c.extrinsic_poses().unwrap_or_else(|e| panic!("{e} (CoreConfig::from_params needs a config that passed validate())")),
         }
     }
-}
-
-/// A unit quaternion from a message, rejecting one that is not (within 1e-3) of unit length
-/// instead of silently normalising it.
-pub fn unit_quaternion(q: &Quaternion) -> Result<UnitQuaternion<f32>, String> {
-    let v = [q.x, q.y, q.z, q.w];
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("quaternion has a non-finite value {v:?}"));
-    }
-    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if (n - 1.0).abs() > 1e-3 {
-        return Err(format!("quaternion norm {n}, expected 1"));
-    }
-    Ok(UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w as f32, q.x as f32, q.y as f32, q.z as f32)))
-}
-
-fn isometry(t: &Transform) -> Result<Isometry3<f32>, String> {
-    let p = [t.translation.x, t.translation.y, t.translation.z];
-    if p.iter().any(|x| !x.is_finite()) {
-        return Err(format!("translation has a non-finite value {p:?}"));
-    }
-    Ok(Isometry3::from_parts(Translation3::new(p[0] as f32, p[1] as f32, p[2] as f32), unit_quaternion(&t.rotation)?))
 }
 
 /// One point of an output frame.
@@ -303,7 +273,8 @@ impl<E: SignalEncoder> EncoderCore<E> {
 
     pub fn on_tf_static(&mut self, msg: &TFMessage) -> Result<(), InputError> {
         for t in &msg.transforms {
-            let iso = isometry(&t.transform).map_err(|e| input_error(topics::TF_STATIC.name.as_ref(), format!("transform to '{}': {e}", t.child_frame_id)))?;
+            let iso = Isometry3::<f32>::try_from(t.transform)
+                .map_err(|e| input_error(topics::TF_STATIC.name.as_ref(), format!("transform to '{}': {}", t.child_frame_id, e.within("transform"))))?;
             self.tf.insert(t.child_frame_id.clone(), (t.header.frame_id.clone(), iso));
         }
         Ok(())
@@ -312,16 +283,11 @@ impl<E: SignalEncoder> EncoderCore<E> {
     /// `topic` names where it came from, for errors.
     /// An end-effector pose; frames that waited for it may finish.
     pub fn on_pose(&mut self, msg: &PoseStamped, topic: &str) -> Result<Vec<TactileFrame>, InputError> {
-        let p = &msg.pose.position;
-        if ![p.x, p.y, p.z].iter().all(|x| x.is_finite()) {
-            return Err(input_error(topic, "pose.position has a non-finite value"));
-        }
         if msg.header.frame_id != self.cfg.frame_id {
             return Err(input_error(topic, format!("header.frame_id '{}', expected the output frame '{}'", msg.header.frame_id, self.cfg.frame_id)));
         }
-        let q = unit_quaternion(&msg.pose.orientation).map_err(|e| input_error(topic, format!("pose.orientation: {e}")))?;
+        let iso = Isometry3::<f32>::try_from(msg.pose).map_err(|e| input_error(topic, e.within("pose").to_string()))?;
         let t = msg.header.stamp.as_nanos();
-        let iso = Isometry3::from_parts(Translation3::new(p.x as f32, p.y as f32, p.z as f32), q);
         // Keep stamps ordered: a late pose is inserted in place.
         let at = self.poses.partition_point(|(s, _)| *s <= t);
         self.poses.insert(at, (t, iso));

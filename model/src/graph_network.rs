@@ -1,7 +1,6 @@
-//! The state estimator g and the dynamics predictor f (paper sections 3.C-3.D, appendix A.2;
-//! DESIGN.md section 3, which lists what the authors' code does where the paper is silent).
-//!
-//! Both are the same graph network over object and tool particles ([`crate::graph`]):
+//! The graph network the state estimator and the dynamics predictor share (paper sections
+//! 3.C-3.D, appendix A.2; `docs/design.md`, "The models", says where the authors' code and the
+//! paper differ), over object and tool particles ([`crate::graph`]):
 //! - node features: tool displacement this step (3, tool nodes only), the tactile codes at t-1
 //!   and t (2 x 5, tool nodes, estimator only), the offset from the node's object (or tool)
 //!   centroid (3) and the object's physics vector (16; zero for tool nodes): 32 for the
@@ -9,25 +8,13 @@
 //! - a node encoder, an edge encoder and an edge-effect MLP, each 3 layers of width 150; 3
 //!   propagation steps; after each, a node's state is `relu(W_c code + W_a agg + b) + previous
 //!   state`, the one-layer residual node propagator of DPI-Net (the network the authors' code
-//!   descends from), where `agg` is the *mean* of the incoming effects. The brief says sum; with
-//!   a 0.15 m radius almost every pair of a tabletop scene is an edge (~60 per node), and summed
+//!   descends from), where `agg` is the *mean* of the incoming effects, not their sum: with a
+//!   0.15 m radius almost every pair of a tabletop scene is an edge (~60 per node), and summed
 //!   effects grew about 30x per propagation step and saturated the bounded heads after one
-//!   optimiser step (a measured failure of the overfit test), so the sum is divided by the
-//!   in-degree;
+//!   optimiser step (measured with the overfit test), so the sum is divided by the in-degree;
 //! - per object, the mean of its nodes' states gives a rigid transform: Euler angles
 //!   `tanh(.) x 30 deg` and a translation `tanh(.) x 0.05 m`, applied to the offsets from the
 //!   object's centroid, plus (deformable objects) a bounded per-point residual.
-//!
-//! The estimator also keeps, per object, an LSTM (2 layers, hidden 150) over the pooled input
-//! features and node states; the physics vector is updated residually `xi <- xi + MLP(h)`.
-//! An object's own nodes carry no touch (their input is the centred offsets, whose mean is zero,
-//! and the physics vector), so with `lstm_tool_input` (the default) the LSTM also gets each
-//! tool's mean input features (displacement, tactile codes at t-1 and t) and mean node states:
-//! the touch reaches the memory directly rather than only through the object's propagated
-//! states. With several objects every object sees the same tool summary (a simplification: it is
-//! not weighted by which object the tool touches; the object's own states tell that).
-//! `xi_0 ~ N(0, 0.1^2)` and the LSTM state starts at zero. The state is an explicit value
-//! ([`EstimatorState`]) the caller keeps and passes back.
 //!
 //! The first layer of the edge encoder and of the effect MLP is split by input: the parts that
 //! depend on one node only are multiplied once per node and gathered per edge, so per-edge work
@@ -37,112 +24,27 @@
 //! libtorch ops; training keeps the autograd ops. The weights those forms derive (folded pairs,
 //! stacked node parts, bfloat16 copies) are cached between inference calls
 //! (`DerivedWeights`), and the small per-step work on a few rows (the radius graph, the edge
-//! selection and degrees, the Euler matrices, the LSTM's gates) runs in plain loops there: at
-//! batch 1 each libtorch op's fixed cost (~5 us) outweighs its work.
+//! selection and degrees, the Euler matrices, the node features) runs in plain loops there: at
+//! batch 1 each libtorch op's fixed cost (~5 us) outweighs its work. Each loop form has a
+//! libtorch form (`_loops` / `_libtorch`), the one gradients and other devices take, and a test
+//! that the two agree.
 //!
-//! The heads' last layers start at zero, so an untrained network predicts "no motion" and "no
-//! physics change" rather than a saturated tanh.
+//! The heads' last layers start at zero, so an untrained network predicts "no motion" rather
+//! than a saturated tanh.
 //!
 //! Node order in a scene: object 0's points, object 1's, ..., then tool 0's, tool 1's.
 
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use serde::{Deserialize, Serialize};
-use tch::nn::{self, Module, RNN};
+use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
+use crate::config::{DynamicsConfig, SceneLayout};
 use crate::fused::{self, EdgeBase};
-use crate::graph::{aggregate, radius_graph, Graph};
+use crate::graph::{aggregate, Graph};
 use crate::mlp::{Activation, Mlp, MlpConfig};
 use crate::ModelError;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DynamicsConfig {
-    pub hidden_dim: i64,
-    pub mlp_layers: usize,
-    pub propagation_steps: usize,
-    pub radius_m: f64,
-    pub physics_dim: i64,
-    pub tactile_dim: i64,
-    pub rotation_bound_deg: f64,
-    pub translation_bound_m: f64,
-    /// Per-point residual on top of the rigid motion (deformable objects; off for boxes).
-    pub residual: bool,
-    pub residual_bound_m: f64,
-    pub lstm_layers: i64,
-    pub lstm_hidden: i64,
-    pub physics_init_std: f64,
-    pub activation: Activation,
-    /// The LSTM also sees each tool's pooled input features (its displacement and tactile codes)
-    /// and node states, beside the object's own (see [`Estimator::step`]). Checkpoints written
-    /// before this option read as `false`, the earlier network.
-    #[serde(default)]
-    pub lstm_tool_input: bool,
-    /// The predictor also predicts the tactile code each tool node will read after the step,
-    /// from the node's state and the mean physics vector of the scene's objects (the box's, in
-    /// box pushing; [`Predictor::step_with_touch`]): an auxiliary objective, not in the paper (see
-    /// [`crate::training::TrainConfig::touch_loss_weight`]). Reading the physics vector directly,
-    /// the touch error reaches it through one MLP, whether or not the graph network has learnt to
-    /// use it yet. The head has no effect on the predicted particles. Checkpoints written before
-    /// this option read as `false`.
-    #[serde(default)]
-    pub touch_head: bool,
-    /// The physics vector is the LSTM decoder's output at each step, `xi_t = MLP(h_t)`, as the
-    /// paper's equation for `f_dec_xi` has it, instead of the authors' code's increment
-    /// `xi_t = xi_{t-1} + MLP(h_t)` (`false`, the default). `xi_0` still enters the first step's
-    /// node features. Checkpoints written before this option read as `false`.
-    #[serde(default)]
-    pub physics_direct: bool,
-}
-
-impl Default for DynamicsConfig {
-    /// The paper's and the authors' code's setting.
-    fn default() -> Self {
-        DynamicsConfig {
-            hidden_dim: 150,
-            mlp_layers: 3,
-            propagation_steps: 3,
-            radius_m: 0.15,
-            physics_dim: 16,
-            tactile_dim: 5,
-            rotation_bound_deg: 30.0,
-            translation_bound_m: 0.05,
-            residual: false,
-            residual_bound_m: 0.01,
-            lstm_layers: 2,
-            lstm_hidden: 150,
-            physics_init_std: 0.1,
-            activation: Activation::Relu,
-            lstm_tool_input: true,
-            touch_head: false,
-            physics_direct: false,
-        }
-    }
-}
-
-/// How many objects and tools a scene has; each has `points` particles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct SceneLayout {
-    pub objects: i64,
-    pub tools: i64,
-    pub points: i64,
-}
-
-impl SceneLayout {
-    pub fn object_nodes(&self) -> i64 {
-        self.objects * self.points
-    }
-
-    pub fn tool_nodes(&self) -> i64 {
-        self.tools * self.points
-    }
-
-    pub fn nodes(&self) -> i64 {
-        self.object_nodes() + self.tool_nodes()
-    }
-}
 
 /// An MLP whose first layer takes its input in parts: `l0(concat(x_0, x_1, ..)) =
 /// sum_k W_k x_k + b`, so a part can be multiplied before it is gathered.
@@ -196,7 +98,7 @@ impl SplitMlp {
 
 /// Node encoder, edge encoder, effect MLP and the rigid/residual heads.
 #[derive(Debug)]
-struct GraphNet {
+pub(crate) struct GraphNet {
     node_encoder: Mlp,
     edge_encoder: SplitMlp,
     effect: SplitMlp,
@@ -205,14 +107,14 @@ struct GraphNet {
     residual_head: Option<Mlp>,
     cfg: DynamicsConfig,
     /// The kind of the per-edge products at inference, where it differs from the weights' (see
-    /// [`Predictor::set_edge_products`]).
+    /// [`GraphNet::set_edge_products`]).
     edge_products: Option<Kind>,
     /// The inference path's [`DerivedWeights`], kept while the weights they come from are
     /// unchanged.
     derived: RefCell<Option<Rc<DerivedWeights>>>,
 }
 
-/// What [`GraphNet::propagate_with`] computes from the weights before it touches the graph:
+/// What [`GraphNet::propagate_folded`] computes from the weights before it touches the graph:
 /// - the linear maps that follow one another with nothing between them, folded (the edge
 ///   encoder's last layer into the effect MLP's edge part, the effect MLP's last layer into the
 ///   node update's effect part);
@@ -254,7 +156,7 @@ struct DerivedWeights {
 }
 
 impl GraphNet {
-    fn new(p: &nn::Path, cfg: &DynamicsConfig, node_input: i64) -> Result<GraphNet, ModelError> {
+    pub(crate) fn new(p: &nn::Path, cfg: &DynamicsConfig, node_input: i64) -> Result<GraphNet, ModelError> {
         let h = cfg.hidden_dim;
         let mlp = |i, o| MlpConfig { input_dim: i, hidden_dim: h, output_dim: o, layers: cfg.mlp_layers, activation: cfg.activation };
         let mut rigid_head = Mlp::new(&(p / "rigid_head"), &mlp(h, 6))?;
@@ -278,6 +180,14 @@ impl GraphNet {
             edge_products: None,
             derived: RefCell::new(None),
         })
+    }
+
+    /// The per-edge matrix products (most of the work) in `kind` at inference on the CPU, and
+    /// everything else in the weights' kind: `Some(Kind::BFloat16)` on a float32 network uses the
+    /// CPU's bfloat16 units without rounding the node states to bfloat16. `None`: the weights'
+    /// kind. No effect while gradients are recorded (training) or on other devices.
+    pub(crate) fn set_edge_products(&mut self, kind: Option<Kind>) {
+        self.edge_products = kind;
     }
 
     /// Every weight [`DerivedWeights`] is computed from.
@@ -312,7 +222,9 @@ impl GraphNet {
             (w, Tensor::cat(&[zeros(2 * h), nu.first[0].bs.as_ref().map_or_else(|| zeros(h), |b| b.shallow_clone())], 0))
         });
         // With the kernels, the per-edge products' weights in their kind and the biases apart.
-        let hidden = |layers: &[nn::Linear]| layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>();
+        let hidden = |layers: &[nn::Linear]| {
+            layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>()
+        };
         let (w_edge, b_edge) = ee.fold_last_into(&eff.first[0]);
         let (state_stack, b_edge) = match split {
             true => (Some((Tensor::cat(&[&eff.first[1].ws, &eff.first[2].ws], 0), Tensor::cat(&[b_edge, zeros(h)], 0))), None),
@@ -347,8 +259,8 @@ impl GraphNet {
     /// Only object nodes' states are used afterwards, so the last step computes the effects of
     /// the edges that end at an object node only (the same object-node states; tool nodes keep
     /// their previous state).
-    fn propagate(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout) -> Tensor {
-        self.propagate_with(x, graph, layout, true)
+    pub(crate) fn propagate(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout) -> Tensor {
+        self.propagate_folded(x, graph, layout, true)
     }
 
     /// Propagation, written so that per-edge work is as small as the same function allows:
@@ -359,14 +271,14 @@ impl GraphNet {
     /// - the effect MLP's last layer, the mean over incoming edges and the node propagator's
     ///   effect part are linear too, so the mean is taken over the last layer's *input* and the
     ///   folded map applied once per node instead of once per edge (a node without incoming
-    ///   edges gets 0, as before: the folded bias is masked by "has an edge");
+    ///   edges gets 0, as in the literal form: the folded bias is masked by "has an edge");
     /// - at inference, the node parts that read the same input are one matrix product
     ///   ([`DerivedWeights`]).
     ///
-    /// [`GraphNet::propagate_plain`] is the literal form; a test checks they agree.
-    fn propagate_with(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+    /// [`GraphNet::propagate_literal`] is the literal form; a test checks they agree.
+    fn propagate_folded(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
         if self.cfg.mlp_layers < 2 {
-            return self.propagate_plain(x, graph, layout, prune_last);
+            return self.propagate_literal(x, graph, layout, prune_last);
         }
         let kind = self.kind();
         // With the fused kernels, the per-edge products are taken without their bias, which the
@@ -515,7 +427,7 @@ impl GraphNet {
     }
 
     /// The literal propagation: per-edge effects, their mean, the node propagator.
-    fn propagate_plain(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+    fn propagate_literal(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
         let kind = self.kind();
         let (code, edge_first) = self.encode(x, graph);
         let edge_code = self.edge_encoder.finish(edge_first);
@@ -538,7 +450,7 @@ impl GraphNet {
 
     /// New object particles from the propagated states. `objects` `[B, O*P, 3]` (float),
     /// `h` `[B*N, H]`.
-    fn move_objects(&self, objects: &Tensor, h: &Tensor, layout: &SceneLayout) -> Tensor {
+    pub(crate) fn move_objects(&self, objects: &Tensor, h: &Tensor, layout: &SceneLayout) -> Tensor {
         let b = objects.size()[0];
         let (o, p) = (layout.objects, layout.points);
         let hd = self.cfg.hidden_dim;
@@ -579,14 +491,14 @@ fn inverse_degree(graph: &Graph) -> Tensor {
 /// node, as (which of the graph's edges, `None` for all; receivers; senders).
 fn step_edges(graph: &Graph, layout: &SceneLayout, to_objects_only: bool) -> (Option<Tensor>, Tensor, Tensor) {
     match (to_objects_only, fused::enabled() && graph.receivers.device() == Device::Cpu) {
-        (true, true) => edges_to_objects_direct(graph, layout),
-        (true, false) => edges_to_objects_ops(graph, layout),
+        (true, true) => edges_to_objects_loops(graph, layout),
+        (true, false) => edges_to_objects_libtorch(graph, layout),
         (false, _) => (None, graph.receivers.shallow_clone(), graph.senders.shallow_clone()),
     }
 }
 
 /// The edges that end at an object node, in one loop on the CPU (six libtorch ops otherwise).
-fn edges_to_objects_direct(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
+fn edges_to_objects_loops(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
     let (receivers, senders) = (Vec::<i64>::try_from(&graph.receivers).expect("int64 receivers"), Vec::<i64>::try_from(&graph.senders).expect("int64 senders"));
     let (mut keep, mut r, mut s) = (Vec::new(), Vec::new(), Vec::new());
     for (e, (&rv, &sv)) in receivers.iter().zip(&senders).enumerate() {
@@ -599,8 +511,8 @@ fn edges_to_objects_direct(graph: &Graph, layout: &SceneLayout) -> (Option<Tenso
     (Some(Tensor::from_slice(&keep)), Tensor::from_slice(&r), Tensor::from_slice(&s))
 }
 
-/// [`edges_to_objects_direct`] in libtorch ops (any device).
-fn edges_to_objects_ops(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
+/// [`edges_to_objects_loops`] in libtorch ops (any device).
+fn edges_to_objects_libtorch(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>, Tensor, Tensor) {
     let keep = graph.receivers.remainder(layout.nodes()).lt(layout.object_nodes()).nonzero().squeeze_dim(1);
     let (receivers, senders) = (graph.receivers.index_select(0, &keep), graph.senders.index_select(0, &keep));
     (Some(keep), receivers, senders)
@@ -610,14 +522,14 @@ fn edges_to_objects_ops(graph: &Graph, layout: &SceneLayout) -> (Option<Tensor>,
 /// Euler angles `tanh(raw[0..3]) x bound` (R = Rz(c) Ry(b) Rx(a)) and `tanh(raw[3..6]) x bound`.
 pub fn bounded_transform(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
     if fused::applies_f32(raw) {
-        bounded_transform_direct(raw, rotation_bound_deg, translation_bound_m)
+        bounded_transform_loops(raw, rotation_bound_deg, translation_bound_m)
     } else {
-        bounded_transform_ops(raw, rotation_bound_deg, translation_bound_m)
+        bounded_transform_libtorch(raw, rotation_bound_deg, translation_bound_m)
     }
 }
 
 /// [`bounded_transform`] in libtorch ops (differentiable).
-fn bounded_transform_ops(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
+fn bounded_transform_libtorch(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
     let angles = raw.narrow(-1, 0, 3).tanh() * rotation_bound_deg.to_radians();
     let t = raw.narrow(-1, 3, 3).tanh() * translation_bound_m;
     (euler_to_matrix(&angles), t)
@@ -625,7 +537,7 @@ fn bounded_transform_ops(raw: &Tensor, rotation_bound_deg: f64, translation_boun
 
 /// [`bounded_transform`] in a loop over the rows, for float32 CPU outputs that need no gradient
 /// (inference): the ~40 libtorch ops of the Euler matrices on a few rows cost ~0.1 ms.
-fn bounded_transform_direct(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
+fn bounded_transform_loops(raw: &Tensor, rotation_bound_deg: f64, translation_bound_m: f64) -> (Tensor, Tensor) {
     let size = raw.size();
     let lead = &size[..size.len() - 1];
     let v = Vec::<f32>::try_from(raw.detach().contiguous().view([-1])).expect("float32 head outputs");
@@ -634,17 +546,7 @@ fn bounded_transform_direct(raw: &Tensor, rotation_bound_deg: f64, translation_b
     for row in v.chunks_exact(6) {
         let (a, b, c) = (row[0].tanh() * rb, row[1].tanh() * rb, row[2].tanh() * rb);
         let (ca, sa, cb, sb, cc, sc) = (a.cos(), a.sin(), b.cos(), b.sin(), c.cos(), c.sin());
-        r.extend_from_slice(&[
-            cc * cb,
-            cc * sb * sa - sc * ca,
-            cc * sb * ca + sc * sa,
-            sc * cb,
-            sc * sb * sa + cc * ca,
-            sc * sb * ca - cc * sa,
-            -sb,
-            cb * sa,
-            cb * ca,
-        ]);
+        r.extend_from_slice(&[cc * cb, cc * sb * sa - sc * ca, cc * sb * ca + sc * sa, sc * cb, sc * sb * sa + cc * ca, sc * sb * ca - cc * sa, -sb, cb * sa, cb * ca]);
         t.extend(row[3..].iter().map(|x| x.tanh() * tb));
     }
     let shape = |tail: &[i64]| lead.iter().chain(tail).copied().collect::<Vec<i64>>();
@@ -667,17 +569,17 @@ pub fn euler_to_matrix(angles: &Tensor) -> Tensor {
 /// Node features of a scene batch: `[B*N, F]`.
 /// `objects` `[B, O*P, 3]`, `tools_prev`/`tools_now` `[B, T*P, 3]`, `physics` `[B, O, D]`,
 /// `codes` optional `([B, T*P, C], [B, T*P, C])` at t-1 and t.
-fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+pub(crate) fn node_features(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
     let mut inputs = [objects, tools_prev, tools_now, physics].into_iter().chain(codes.map(|c| c.0)).chain(codes.map(|c| c.1));
     if inputs.all(fused::applies_f32) {
-        node_features_direct(layout, objects, tools_prev, tools_now, physics, codes)
+        node_features_loops(layout, objects, tools_prev, tools_now, physics, codes)
     } else {
-        node_features_ops(layout, objects, tools_prev, tools_now, physics, codes)
+        node_features_libtorch(layout, objects, tools_prev, tools_now, physics, codes)
     }
 }
 
 /// [`node_features`] in libtorch ops (differentiable).
-fn node_features_ops(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+fn node_features_libtorch(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
     let b = objects.size()[0];
     let (o, t, p) = (layout.objects, layout.tools, layout.points);
     let d = physics.size()[2];
@@ -703,7 +605,7 @@ fn node_features_ops(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor
 
 /// [`node_features`] in one loop over the nodes, for float32 CPU inputs that need no gradient
 /// (about 15 libtorch ops otherwise). A test checks the two agree.
-fn node_features_direct(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
+fn node_features_loops(layout: &SceneLayout, objects: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, physics: &Tensor, codes: Option<(&Tensor, &Tensor)>) -> Tensor {
     let floats = |t: &Tensor| Vec::<f32>::try_from(t.contiguous().view([-1])).expect("float32 inputs");
     let b = objects.size()[0] as usize;
     let (o, t, p) = (layout.objects as usize, layout.tools as usize, layout.points as usize);
@@ -747,524 +649,25 @@ fn node_features_direct(layout: &SceneLayout, objects: &Tensor, tools_prev: &Ten
     Tensor::from_slice(&x).view([(b * layout.nodes() as usize) as i64, f as i64])
 }
 
-/// What the estimator carries from step to step, for a batch of `B` scenes.
-#[derive(Debug)]
-pub struct EstimatorState {
-    /// `[B, O*P, 3]` estimated object particles.
-    pub objects: Tensor,
-    /// `[B, O, D]` physics vectors.
-    pub physics: Tensor,
-    /// LSTM state per object: `h`, `c` of `[layers, B*O, hidden]`.
-    pub lstm: nn::LSTMState,
-}
-
-impl EstimatorState {
-    pub fn shallow_clone(&self) -> EstimatorState {
-        EstimatorState { objects: self.objects.shallow_clone(), physics: self.physics.shallow_clone(), lstm: nn::LSTMState((self.lstm.h(), self.lstm.c())) }
-    }
-}
-
-/// One step of touch: tool particles at t-1 and t `[B, T*P, 3]` and their tactile codes
-/// `[B, T*P, 5]`.
-#[derive(Debug)]
-pub struct TouchStep<'a> {
-    pub tools_prev: &'a Tensor,
-    pub tools_now: &'a Tensor,
-    pub codes_prev: &'a Tensor,
-    pub codes_now: &'a Tensor,
-}
-
-/// The state estimator g.
-#[derive(Debug)]
-pub struct Estimator {
-    net: GraphNet,
-    lstm: nn::LSTM,
-    /// The LSTM's weights per layer (`W_ih`, `W_hh`, `b_ih`, `b_hh`, sharing the variables'
-    /// storage), for [`Estimator::lstm_step_direct`].
-    lstm_weights: Vec<[Tensor; 4]>,
-    physics_head: Mlp,
-    layout: SceneLayout,
-    cfg: DynamicsConfig,
-}
-
-impl Estimator {
-    pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Estimator, ModelError> {
-        let node_input = 3 + 2 * cfg.tactile_dim + 3 + cfg.physics_dim;
-        let net = GraphNet::new(&(p / "net"), cfg, node_input)?;
-        let lstm_cfg = nn::RNNConfig { num_layers: cfg.lstm_layers, batch_first: true, ..Default::default() };
-        let per_group = node_input + cfg.hidden_dim;
-        let lstm_input = if cfg.lstm_tool_input { per_group * (1 + layout.tools) } else { per_group };
-        let lstm = nn::lstm(p / "physics_lstm", lstm_input, cfg.lstm_hidden, lstm_cfg);
-        let mut physics_head = Mlp::new(
-            &(p / "physics_head"),
-            &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation },
-        )?;
-        physics_head.zero_last_layer();
-        let sub = p / "physics_lstm";
-        let lstm_weights = (0..cfg.lstm_layers)
-            .map(|l| {
-                let get = |name: String| sub.get(&name).ok_or_else(|| ModelError::Config(format!("the LSTM has no variable {name}")));
-                Ok([get(format!("weight_ih_l{l}"))?, get(format!("weight_hh_l{l}"))?, get(format!("bias_ih_l{l}"))?, get(format!("bias_hh_l{l}"))?])
-            })
-            .collect::<Result<Vec<_>, ModelError>>()?;
-        Ok(Estimator { net, lstm, lstm_weights, physics_head, layout, cfg: cfg.clone() })
-    }
-
-    pub fn layout(&self) -> SceneLayout {
-        self.layout
-    }
-
-    /// As [`Predictor::set_edge_products`], for the estimator's graph network (its LSTM and
-    /// physics head keep the weights' kind).
-    pub fn set_edge_products(&mut self, kind: Option<Kind>) {
-        self.net.edge_products = kind;
-    }
-
-    /// The state at the start of an episode: the observed particles, `physics0` (see
-    /// [`sample_physics0`]) and a zero LSTM state.
-    pub fn initial_state(&self, objects: &Tensor, physics0: &Tensor) -> EstimatorState {
-        let b = objects.size()[0];
-        EstimatorState { objects: objects.shallow_clone(), physics: physics0.shallow_clone(), lstm: self.lstm.zero_state(b * self.layout.objects) }
-    }
-
-    /// One step: from the estimate at t-1 and the touch between t-1 and t, the estimate at t.
-    pub fn step(&self, state: &EstimatorState, touch: &TouchStep) -> EstimatorState {
-        let l = &self.layout;
-        let b = state.objects.size()[0];
-        let x = node_features(l, &state.objects, touch.tools_prev, touch.tools_now, &state.physics, Some((touch.codes_prev, touch.codes_now)));
-        let graph = radius_graph(&Tensor::cat(&[&state.objects, touch.tools_prev], 1), self.cfg.radius_m);
-        let h = self.net.propagate(&x, &graph, l);
-        let objects = self.net.move_objects(&state.objects, &h, l);
-        let lstm_in = match fused::applies_f32(&x) && fused::applies_f32(&h) {
-            true => self.lstm_input_direct(&x, &h, b),
-            false => self.lstm_input_ops(&x, &h, b),
-        };
-        let lstm = self.lstm_step_direct(&lstm_in, &state.lstm).unwrap_or_else(|| self.lstm.step(&lstm_in, &state.lstm));
-        let top = lstm.h().get(self.cfg.lstm_layers - 1);
-        let decoded = self.physics_head.forward(&top).view([b, l.objects, self.cfg.physics_dim]);
-        let physics = match self.cfg.physics_direct {
-            true => decoded,
-            false => &state.physics + decoded,
-        };
-        EstimatorState { objects, physics, lstm }
-    }
-
-    /// The LSTM's input per object `[B*O, ..]`: the mean input features and mean node states of
-    /// its points; with `lstm_tool_input`, also each tool's, the same for every object. `x`
-    /// `[B*N, F]`, `h` `[B*N, H]`.
-    fn lstm_input_ops(&self, x: &Tensor, h: &Tensor, b: i64) -> Tensor {
-        let l = &self.layout;
-        let (o, t, p) = (l.objects, l.tools, l.points);
-        let pool = |x: &Tensor| {
-            let f = x.size()[1];
-            x.view([b, l.nodes(), f]).narrow(1, 0, o * p).view([b, o, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float).view([b * o, f])
-        };
-        let pool_tools = |x: &Tensor| {
-            let f = x.size()[1];
-            let per_tool = x.view([b, l.nodes(), f]).narrow(1, o * p, t * p).view([b, t, p, f]).mean_dim([2i64].as_slice(), false, Kind::Float);
-            per_tool.view([b, 1, t * f]).expand([b, o, t * f], false).reshape([b * o, t * f])
-        };
-        let mut parts = vec![pool(x), pool(h)];
-        if self.cfg.lstm_tool_input {
-            parts.push(pool_tools(x));
-            parts.push(pool_tools(h));
-        }
-        Tensor::cat(&parts, 1)
-    }
-
-    /// [`Estimator::lstm_input_ops`] in one loop over the points, for float32 CPU tensors that
-    /// need no gradient (the ~20 libtorch ops of the pooling cost more than their work at batch
-    /// 1). A test checks the two agree.
-    fn lstm_input_direct(&self, x: &Tensor, h: &Tensor, b: i64) -> Tensor {
-        let l = &self.layout;
-        let (o, t, p, n) = (l.objects as usize, l.tools as usize, l.points as usize, l.nodes() as usize);
-        let (fx, fh) = (x.size()[1] as usize, h.size()[1] as usize);
-        let xs = Vec::<f32>::try_from(x.contiguous().view([-1])).expect("float32 node features");
-        let hs = Vec::<f32>::try_from(h.contiguous().view([-1])).expect("float32 node states");
-        // The mean of `group`'s p points of `values` (`width` per node) in scene `scene`.
-        let mean = |values: &[f32], width: usize, scene: usize, group: usize, out: &mut Vec<f32>| {
-            let first = out.len();
-            out.resize(first + width, 0.0);
-            for point in 0..p {
-                let row = &values[((scene * n) + group * p + point) * width..][..width];
-                out[first..].iter_mut().zip(row).for_each(|(acc, v)| *acc += v);
-            }
-            out[first..].iter_mut().for_each(|acc| *acc /= p as f32);
-        };
-        let mut out = Vec::new();
-        for scene in 0..b as usize {
-            for object in 0..o {
-                mean(&xs, fx, scene, object, &mut out);
-                mean(&hs, fh, scene, object, &mut out);
-                if self.cfg.lstm_tool_input {
-                    (0..t).for_each(|tool| mean(&xs, fx, scene, o + tool, &mut out));
-                    (0..t).for_each(|tool| mean(&hs, fh, scene, o + tool, &mut out));
-                }
-            }
-        }
-        let width = out.len() / (b as usize * o).max(1);
-        Tensor::from_slice(&out).view([b * o as i64, width as i64])
-    }
-
-    /// One LSTM step written out per layer (PyTorch's gate order i, f, g, o: `c' = f c + i g`,
-    /// `h' = o tanh(c')`), for inference on the CPU: libtorch's `lstm` op takes about as long for
-    /// this one step of a few rows as the graph network's edge encoder (0.8 ms here, its set-up
-    /// dominating). The gates' element-wise work is one loop over the rows. `None` where
-    /// gradients are recorded or the weights are not float32 on the CPU: the caller runs the op.
-    /// A test checks the two agree.
-    fn lstm_step_direct(&self, input: &Tensor, state: &nn::LSTMState) -> Option<nn::LSTMState> {
-        let w0 = &self.lstm_weights.first()?[0];
-        if !fused::applies_f32(w0) || input.kind() != Kind::Float {
-            return None;
-        }
-        let (h0, c0) = (state.h(), state.c());
-        let size = h0.size();
-        let (rows, width) = (size[1] as usize, size[2] as usize);
-        // The gates' element-wise work (three sigmoids, two tanh, the products) in one loop over
-        // the few rows: a dozen libtorch ops of 2 x 150 numbers each cost more than their work.
-        let c_all = Vec::<f32>::try_from(c0.contiguous().view([-1])).ok()?;
-        let (mut h_all, mut c_new_all) = (Vec::with_capacity(c_all.len()), Vec::with_capacity(c_all.len()));
-        let sigmoid = |v: f32| 1.0 / (1.0 + (-v).exp());
-        let mut x = input.shallow_clone();
-        for (l, [w_ih, w_hh, b_ih, b_hh]) in self.lstm_weights.iter().enumerate() {
-            let gates = x.linear(w_ih, Some(b_ih)) + h0.get(l as i64).linear(w_hh, Some(b_hh));
-            let gates = Vec::<f32>::try_from(gates.contiguous().view([-1])).ok()?;
-            let first = h_all.len();
-            for r in 0..rows {
-                let g = &gates[r * 4 * width..(r + 1) * 4 * width];
-                let c = &c_all[(l * rows + r) * width..(l * rows + r + 1) * width];
-                for j in 0..width {
-                    let c_new = sigmoid(g[width + j]) * c[j] + sigmoid(g[j]) * g[2 * width + j].tanh();
-                    h_all.push(sigmoid(g[3 * width + j]) * c_new.tanh());
-                    c_new_all.push(c_new);
-                }
-            }
-            x = Tensor::from_slice(&h_all[first..]).view([rows as i64, width as i64]);
-        }
-        let shape = [self.lstm_weights.len() as i64, rows as i64, width as i64];
-        Some(nn::LSTMState((Tensor::from_slice(&h_all).view(shape), Tensor::from_slice(&c_new_all).view(shape))))
-    }
-}
-
-/// `xi_0 ~ N(0, std^2)` of `[B, O, D]`, from a seeded generator owned by the call (not libtorch's
-/// global one), so a seed gives the same vectors in any thread. Callers use consecutive seeds
-/// (one per window or episode): the seed is mixed ([`crate::training::mix_seed`]) before it starts the xorshift
-/// stream, whose first outputs for seeds that differ in a few low bits are otherwise strongly
-/// related (unmixed, the first component over seeds 9,000,000.. had a deviation of 0.039 for
-/// 0.1 and consecutive vectors a mean cosine of -0.10).
-pub fn sample_physics0(b: i64, o: i64, d: i64, std: f64, seed: u64, device: Device) -> Tensor {
-    let mut s = crate::training::mix_seed(seed);
-    let mut uniform = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
-    let values: Vec<f32> = (0..b * o * d)
-        .map(|_| {
-            let (u1, u2) = (uniform(), uniform());
-            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos() * std) as f32
-        })
-        .collect();
-    Tensor::from_slice(&values).view([b, o, d]).to_device(device)
-}
-
-/// The dynamics predictor f: the same network without tactile input, conditioned on frozen
-/// physics vectors.
-#[derive(Debug)]
-pub struct Predictor {
-    net: GraphNet,
-    /// With [`DynamicsConfig::touch_head`]: tool node state `[H]` and the objects' mean physics
-    /// vector `[D]` -> the tool node's tactile code after the step `[tactile_dim]`.
-    touch_head: Option<Mlp>,
-    layout: SceneLayout,
-    cfg: DynamicsConfig,
-}
-
-impl Predictor {
-    /// The graph network's per-edge matrix products (most of its work) in `kind` at inference on
-    /// the CPU, and everything else (node states, poses, the memory) in the weights' kind:
-    /// `Some(Kind::BFloat16)` on a float32 network uses the CPU's bfloat16 units where they pay
-    /// without rounding the state to bfloat16. `None`: the weights' kind. No effect while
-    /// gradients are recorded (training) or on other devices.
-    pub fn set_edge_products(&mut self, kind: Option<Kind>) {
-        self.net.edge_products = kind;
-    }
-
-    pub fn new(p: &nn::Path, cfg: &DynamicsConfig, layout: SceneLayout) -> Result<Predictor, ModelError> {
-        let node_input = 3 + 3 + cfg.physics_dim;
-        let touch_head = match cfg.touch_head {
-            true => Some(Mlp::new(
-                &(p / "touch_head"),
-                &MlpConfig {
-                    input_dim: cfg.hidden_dim + cfg.physics_dim,
-                    hidden_dim: cfg.hidden_dim,
-                    output_dim: cfg.tactile_dim,
-                    layers: cfg.mlp_layers,
-                    activation: cfg.activation,
-                },
-            )?),
-            false => None,
-        };
-        Ok(Predictor { net: GraphNet::new(&(p / "net"), cfg, node_input)?, touch_head, layout, cfg: cfg.clone() })
-    }
-
-    pub fn layout(&self) -> SceneLayout {
-        self.layout
-    }
-
-    /// Object particles at t+1 `[B, O*P, 3]` from those at t, the physics `[B, O, D]` and the tool
-    /// particles at t and t+1 `[B, T*P, 3]`.
-    pub fn step(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> Tensor {
-        self.step_inner(objects, physics, tools_prev, tools_now, false).0
-    }
-
-    /// [`Predictor::step`], and with [`DynamicsConfig::touch_head`] the tactile codes the tool
-    /// nodes are predicted to read at t+1 `[B, T*P, tactile_dim]` (`None` without the head). The
-    /// head reads the tool nodes' states after propagation, which carry what the edges from the
-    /// object nodes (and so their physics vectors) sent, and the objects' mean physics vector;
-    /// the particles are the same as `step`'s.
-    pub fn step_with_touch(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor) -> (Tensor, Option<Tensor>) {
-        self.step_inner(objects, physics, tools_prev, tools_now, true)
-    }
-
-    /// The step, with the touch head's prediction when `touch` (the planner's rollouts skip it).
-    fn step_inner(&self, objects: &Tensor, physics: &Tensor, tools_prev: &Tensor, tools_now: &Tensor, touch: bool) -> (Tensor, Option<Tensor>) {
-        let l = &self.layout;
-        let x = node_features(l, objects, tools_prev, tools_now, physics, None);
-        let graph = radius_graph(&Tensor::cat(&[objects, tools_prev], 1), self.cfg.radius_m);
-        let h = self.net.propagate(&x, &graph, l);
-        let touch = self.touch_head.as_ref().filter(|_| touch).map(|head| {
-            let b = objects.size()[0];
-            let tools = h.view([b, l.nodes(), self.cfg.hidden_dim]).narrow(1, l.object_nodes(), l.tool_nodes());
-            let d = self.cfg.physics_dim;
-            let mean = physics.to_kind(tools.kind()).mean_dim([1i64].as_slice(), true, tools.kind());
-            let input = Tensor::cat(&[tools, mean.expand([b, l.tool_nodes(), d], false)], 2);
-            head.forward(&input.reshape([b * l.tool_nodes(), self.cfg.hidden_dim + d])).view([b, l.tool_nodes(), self.cfg.tactile_dim])
-        });
-        (self.net.move_objects(objects, &h, l), touch)
-    }
-
-    /// Predicted object particles `[B, H, O*P, 3]` for `B` tool paths `[B, H+1, T*P, 3]` (tool
-    /// particles at the start and after each of H steps) from one state: `objects` and
-    /// `physics` of batch 1 (shared by all paths) or B. Without gradients when called under
-    /// `tch::no_grad`.
-    pub fn rollout(&self, objects: &Tensor, physics: &Tensor, tool_paths: &Tensor) -> Tensor {
-        let size = tool_paths.size();
-        let (b, h) = (size[0], size[1] - 1);
-        let mut current = objects.expand([b, self.layout.object_nodes(), 3], false).contiguous();
-        let physics = physics.expand([b, self.layout.objects, self.cfg.physics_dim], false).contiguous();
-        let mut out = Vec::with_capacity(h as usize);
-        for s in 0..h {
-            current = self.step(&current, &physics, &tool_paths.select(1, s), &tool_paths.select(1, s + 1));
-            out.push(current.shallow_clone());
-        }
-        Tensor::stack(&out, 1)
-    }
-
-    /// [`Predictor::rollout`] over the paths `chunk` at a time: the same result, with per-edge
-    /// tensors a fraction of the size (at B = 400 one `[E, 150]` activation is 0.8 GB).
-    pub fn rollout_in_chunks(&self, objects: &Tensor, physics: &Tensor, tool_paths: &Tensor, chunk: i64) -> Tensor {
-        let b = tool_paths.size()[0];
-        let shared = objects.size()[0] == 1;
-        let parts: Vec<Tensor> = (0..b)
-            .step_by(chunk.max(1) as usize)
-            .map(|start| {
-                let len = chunk.min(b - start);
-                let (o, p) = if shared { (objects.shallow_clone(), physics.shallow_clone()) } else { (objects.narrow(0, start, len), physics.narrow(0, start, len)) };
-                self.rollout(&o, &p, &tool_paths.narrow(0, start, len))
-            })
-            .collect();
-        Tensor::cat(&parts, 0)
-    }
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use crate::graph::radius_graph;
     use proptest::prelude::*;
 
-    fn layout() -> SceneLayout {
+    /// One box and two bubbles of 20 points each: the scene the model's tests use.
+    pub(crate) fn layout() -> SceneLayout {
         SceneLayout { objects: 1, tools: 2, points: 20 }
     }
 
     /// A box's 20 points and two bubbles' 20 points each, near each other; batch `b`.
-    fn scene(b: i64) -> (Tensor, Tensor, Tensor) {
+    pub(crate) fn scene(b: i64) -> (Tensor, Tensor, Tensor) {
         let grid = |x0: f32, y0: f32| -> Vec<f32> { (0..20).flat_map(|i| [x0 + 0.01 * (i % 5) as f32, y0 + 0.01 * (i / 5) as f32, 0.02 + 0.001 * i as f32]).collect() };
         let objects = Tensor::from_slice(&grid(0.4, 0.0)).view([1, 20, 3]).repeat([b, 1, 1]);
         let tools: Vec<f32> = [grid(0.3, 0.05), grid(0.3, -0.05)].concat();
         let tools_prev = Tensor::from_slice(&tools).view([1, 40, 3]).repeat([b, 1, 1]);
         let tools_now = &tools_prev + Tensor::from_slice(&[0.005f32, 0.0, 0.0]).view([1, 1, 3]);
         (objects, tools_prev, tools_now)
-    }
-
-    #[test]
-    fn physics0_of_consecutive_seeds_are_independent_draws() {
-        // Over 500 consecutive seeds each component has the asked deviation (0.1, within the
-        // sampling error of ~0.003 x 3) and consecutive vectors are unrelated (the mean cosine of
-        // 500 independent pairs in 16-D has a deviation of 0.25 / sqrt(500) = 0.011).
-        let draws: Vec<Vec<f32>> = (0..501u64).map(|k| Vec::try_from(sample_physics0(1, 1, 16, 0.1, 9_000_000 + k, Device::Cpu).reshape([-1])).unwrap()).collect();
-        for c in 0..16 {
-            let v: Vec<f64> = draws.iter().map(|d| d[c] as f64).collect();
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
-            assert!((0.09..0.11).contains(&sd) && mean.abs() < 0.015, "component {c}: mean {mean}, deviation {sd}");
-        }
-        let cos = |a: &[f32], b: &[f32]| {
-            let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-            (dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt())) as f64
-        };
-        let mean_cos = (0..500).map(|k| cos(&draws[k], &draws[k + 1])).sum::<f64>() / 500.0;
-        assert!(mean_cos.abs() < 0.04, "mean cosine of consecutive seeds' vectors {mean_cos}");
-    }
-
-    #[test]
-    fn an_estimator_step_with_all_zero_weights_changes_nothing() {
-        // With every weight and bias zero: each MLP outputs 0, so the rigid head's Euler angles
-        // and translation are tanh(0) x bound = 0 and R = I: every particle stays where it was.
-        // The physics head adds 0, so xi is unchanged. The LSTM's gates are sigmoid(0) = 1/2
-        // and its candidate tanh(0) = 0, so c' = c/2 + 0 = 0 from a zero state, h' = tanh(0)/2 = 0.
-        let vs = nn::VarStore::new(Device::Cpu);
-        let est = Estimator::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
-        tch::no_grad(|| {
-            for (_, mut v) in vs.variables() {
-                let _ = v.zero_();
-            }
-        });
-        let (objects, tools_prev, tools_now) = scene(2);
-        let physics0 = sample_physics0(2, 1, 16, 0.1, 3, Device::Cpu);
-        let s0 = est.initial_state(&objects, &physics0);
-        let codes = Tensor::ones([2, 40, 5], (Kind::Float, Device::Cpu));
-        let s1 = est.step(&s0, &TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes });
-        assert!(s1.objects.allclose(&objects, 0.0, 1e-7, false));
-        assert!(s1.physics.allclose(&physics0, 0.0, 0.0, false));
-        assert_eq!(s1.lstm.h().abs().max().double_value(&[]), 0.0);
-        assert_eq!(s1.lstm.c().abs().max().double_value(&[]), 0.0);
-    }
-
-    #[test]
-    fn the_direct_physics_update_replaces_xi_where_the_residual_one_adds_to_it() {
-        // A fresh estimator's physics head has a zero last layer (it decodes 0), and its other
-        // weights are random, so the LSTM's h is not 0. The residual update keeps xi_0 after a
-        // step; the direct one (the paper's equation) replaces it with the decoded 0. After the
-        // last layer is set to non-zero values, the direct xi is the same for any xi_0 that
-        // leaves h alone, and the two updates differ by exactly xi_0.
-        let (objects, tools_prev, tools_now) = scene(2);
-        let physics0 = sample_physics0(2, 1, 16, 0.1, 5, Device::Cpu);
-        let codes = Tensor::ones([2, 40, 5], (Kind::Float, Device::Cpu));
-        let touch = TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: &codes, codes_now: &codes };
-        let step = |direct: bool, last: Option<f64>| {
-            let _rng = crate::seeded_torch(47);
-            let vs = nn::VarStore::new(Device::Cpu);
-            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, physics_direct: direct, ..Default::default() };
-            let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
-            if let Some(value) = last {
-                tch::no_grad(|| {
-                    for (name, mut v) in vs.variables() {
-                        if name.starts_with("physics_head.l2") {
-                            let _ = v.fill_(value);
-                        }
-                    }
-                });
-            }
-            let s1 = est.step(&est.initial_state(&objects, &physics0), &touch);
-            assert!(s1.lstm.h().abs().max().double_value(&[]) > 0.0, "h is not 0");
-            s1.physics
-        };
-        assert!(step(false, None).allclose(&physics0, 0.0, 0.0, false), "residual: xi_0 + 0");
-        assert_eq!(step(true, None).abs().max().double_value(&[]), 0.0, "direct: the decoded 0");
-        let (residual, direct) = (step(false, Some(0.01)), step(true, Some(0.01)));
-        assert!(direct.abs().max().double_value(&[]) > 1e-4, "the decoded xi is not 0");
-        assert!((residual - &direct).allclose(&physics0, 1e-6, 1e-6, false), "the two differ by xi_0");
-    }
-
-    #[test]
-    fn bfloat16_edge_products_stay_within_bfloat16_rounding_of_float32() {
-        let _rng = crate::seeded_torch(45);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let cfg = DynamicsConfig { hidden_dim: 32, ..Default::default() };
-        let mut pred = Predictor::new(&vs.root(), &cfg, layout()).unwrap();
-        tch::no_grad(|| {
-            for (name, mut v) in vs.variables() {
-                if name.contains("head") {
-                    let _ = v.uniform_(-0.2, 0.2);
-                }
-            }
-        });
-        let (objects, tools_prev, tools_now) = scene(2);
-        let physics = sample_physics0(2, 1, 16, 0.1, 5, Device::Cpu);
-        let f32_step = tch::no_grad(|| pred.step(&objects, &physics, &tools_prev, &tools_now));
-        pred.set_edge_products(Some(Kind::BFloat16));
-        let mixed = tch::no_grad(|| pred.step(&objects, &physics, &tools_prev, &tools_now));
-        let with_grad = pred.step(&objects, &physics, &tools_prev, &tools_now);
-        let (moved, diff) = ((&f32_step - &objects).abs().max().double_value(&[]), (&mixed - &f32_step).abs().max().double_value(&[]));
-        assert_eq!(mixed.kind(), Kind::Float);
-        assert!(moved > 1e-3, "the step moves the box: {moved}");
-        // bfloat16 keeps 8 bits: products off by ~2^-8 relative, the motion by a few times that.
-        assert!(diff > 0.0 && diff < 0.05 * moved, "moved {moved}, bfloat16 products changed it by {diff}");
-        // With gradients recorded (training) the setting does nothing.
-        assert!(with_grad.detach().allclose(&f32_step, 1e-5, 1e-7, false));
-    }
-
-    #[test]
-    fn the_written_out_lstm_step_equals_libtorch_s() {
-        let _rng = crate::seeded_torch(44);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 12, ..Default::default() };
-        let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
-        let width = est.lstm_weights[0][0].size()[1];
-        let input = Tensor::randn([3, width], (Kind::Float, Device::Cpu));
-        let state = nn::LSTMState((Tensor::randn([2, 3, 12], (Kind::Float, Device::Cpu)), Tensor::randn([2, 3, 12], (Kind::Float, Device::Cpu))));
-        assert!(est.lstm_step_direct(&input, &state).is_none(), "with gradients: libtorch's op");
-        let (ours, theirs) = tch::no_grad(|| (est.lstm_step_direct(&input, &state).unwrap(), est.lstm.step(&input, &state)));
-        for (a, b) in [(ours.h(), theirs.h()), (ours.c(), theirs.c())] {
-            assert_eq!(a.size(), [2, 3, 12]);
-            assert!(a.allclose(&b, 1e-5, 1e-6, false), "max difference {}", (&a - &b).abs().max());
-            assert!(a.abs().max().double_value(&[]) > 0.05);
-        }
-    }
-
-    #[test]
-    fn a_config_written_before_the_tool_summary_reads_as_the_earlier_network() {
-        let mut old = serde_json::to_value(DynamicsConfig::default()).unwrap();
-        old.as_object_mut().unwrap().remove("lstm_tool_input");
-        let read: DynamicsConfig = serde_json::from_value(old).unwrap();
-        assert!(!read.lstm_tool_input);
-        assert!(DynamicsConfig::default().lstm_tool_input);
-    }
-
-    #[test]
-    fn with_the_tool_summary_the_physics_feels_touch_the_object_nodes_cannot() {
-        // The tools 1 m from the box: no edge reaches the box's nodes, so its propagated states
-        // are the same whatever the bubbles feel, and without the tool summary so is the physics
-        // update. With it (the default), other tactile codes give another physics vector.
-        let _rng = crate::seeded_torch(31);
-        let (objects, tools_prev, tools_now) = scene(1);
-        let (tools_prev, tools_now) = (tools_prev + 1.0, tools_now + 1.0);
-        let physics0 = sample_physics0(1, 1, 16, 0.1, 3, Device::Cpu);
-        let quiet = Tensor::zeros([1, 40, 5], (Kind::Float, Device::Cpu));
-        let pressed = Tensor::ones([1, 40, 5], (Kind::Float, Device::Cpu));
-        let change = |tool_input: bool| {
-            let vs = nn::VarStore::new(Device::Cpu);
-            let cfg = DynamicsConfig { hidden_dim: 16, lstm_hidden: 16, lstm_tool_input: tool_input, ..Default::default() };
-            let est = Estimator::new(&vs.root(), &cfg, layout()).unwrap();
-            tch::no_grad(|| {
-                for mut v in vs.trainable_variables() {
-                    let r = v.randn_like() * 0.3;
-                    v.copy_(&r);
-                }
-            });
-            let s0 = est.initial_state(&objects, &physics0);
-            let step = |codes: &Tensor| tch::no_grad(|| est.step(&s0, &TouchStep { tools_prev: &tools_prev, tools_now: &tools_now, codes_prev: codes, codes_now: codes }));
-            let (a, b) = (step(&quiet), step(&pressed));
-            assert!(a.objects.allclose(&b.objects, 0.0, 0.0, false), "no edge reaches the box");
-            let moved = (&a.physics - &physics0).abs().max().double_value(&[]);
-            assert!(moved > 1e-3, "the physics head is non-zero: moved {moved}");
-            (a.physics - b.physics).abs().max().double_value(&[])
-        };
-        assert_eq!(change(false), 0.0);
-        let with = change(true);
-        assert!(with > 1e-3, "touch changed the physics by {with}");
     }
 
     #[test]
@@ -1285,14 +688,14 @@ mod tests {
             let x = Tensor::randn([2 * l.nodes(), 22], (Kind::Float, Device::Cpu));
             // With gradients the folded form runs on libtorch ops; without, on the fused kernels.
             for (prune, grad) in [(false, true), (true, true), (false, false), (true, false)] {
-                let plain = net.propagate_plain(&x, &graph, &l, prune);
+                let literal = net.propagate_literal(&x, &graph, &l, prune);
                 let runs = fused::runs_on_this_thread();
-                let folded = if grad { net.propagate_with(&x, &graph, &l, prune) } else { tch::no_grad(|| net.propagate_with(&x, &graph, &l, prune)) };
+                let folded = if grad { net.propagate_folded(&x, &graph, &l, prune) } else { tch::no_grad(|| net.propagate_folded(&x, &graph, &l, prune)) };
                 // Without gradients: the edge encoder's first layer and its hidden layer's bias
                 // and ReLU, and per step the first layer and the mean (3 steps); none with.
                 assert_eq!(fused::runs_on_this_thread() - runs, if grad { 0 } else { 8 });
-                let scale = plain.abs().max().double_value(&[]);
-                let diff = (&plain - &folded).abs().max().double_value(&[]);
+                let scale = literal.abs().max().double_value(&[]);
+                let diff = (&literal - &folded).abs().max().double_value(&[]);
                 worst = worst.max(diff / scale);
                 assert!(scale > 0.1 && diff <= 1e-4 * scale, "seed {seed}, prune {prune}, grad {grad}: max diff {diff} at output scale {scale}");
             }
@@ -1317,7 +720,7 @@ mod tests {
         let _rng = crate::seeded_torch(3);
         let (vs, net, graph, x) = small_net(1);
         let l = layout();
-        let folded = || tch::no_grad(|| net.propagate_with(&x, &graph, &l, false));
+        let folded = || tch::no_grad(|| net.propagate_folded(&x, &graph, &l, false));
         let first = folded();
         let cached = net.derived.borrow().clone().expect("inference caches the derived weights");
         assert!(Rc::ptr_eq(&cached, &tch::no_grad(|| net.derived_weights(Kind::Float))), "unchanged weights reuse the cache");
@@ -1330,7 +733,7 @@ mod tests {
                 let _ = v.shallow_clone().g_add_(&(v.randn_like() * 0.1));
             });
             let now = folded();
-            let literal = net.propagate_plain(&x, &graph, &l, false);
+            let literal = net.propagate_literal(&x, &graph, &l, false);
             let scale = literal.abs().max().double_value(&[]);
             assert!((&now - &literal).abs().max().double_value(&[]) <= 1e-4 * scale, "{name}: the cached form missed the change");
             assert!((&now - &previous).abs().max().double_value(&[]) > 1e-3 * scale, "{name}: the change should move the output");
@@ -1339,34 +742,34 @@ mod tests {
     }
 
     #[test]
-    fn the_direct_bounded_transform_equals_the_libtorch_one() {
+    fn the_loop_bounded_transform_equals_the_libtorch_one() {
         let _rng = crate::seeded_torch(5);
         let raw = Tensor::randn([4, 3, 6], (Kind::Float, Device::Cpu)) * 2.0;
-        let (r, t) = bounded_transform_direct(&raw, 30.0, 0.05);
-        let (r_ops, t_ops) = bounded_transform_ops(&raw, 30.0, 0.05);
+        let (r, t) = bounded_transform_loops(&raw, 30.0, 0.05);
+        let (r_libtorch, t_libtorch) = bounded_transform_libtorch(&raw, 30.0, 0.05);
         assert_eq!((r.size(), t.size()), (vec![4, 3, 3, 3], vec![4, 3, 3]));
-        assert!(r.allclose(&r_ops, 1e-5, 1e-6, false), "rotations differ by {}", (&r - &r_ops).abs().max());
-        assert!(t.allclose(&t_ops, 1e-5, 1e-7, false), "translations differ by {}", (&t - &t_ops).abs().max());
+        assert!(r.allclose(&r_libtorch, 1e-5, 1e-6, false), "rotations differ by {}", (&r - &r_libtorch).abs().max());
+        assert!(t.allclose(&t_libtorch, 1e-5, 1e-7, false), "translations differ by {}", (&t - &t_libtorch).abs().max());
         // Outputs that need a gradient take the libtorch form.
         assert!(bounded_transform(&raw.set_requires_grad(true), 30.0, 0.05).0.requires_grad());
     }
 
     #[test]
-    fn the_direct_edge_selection_and_degree_equal_the_libtorch_ones() {
+    fn the_loop_edge_selection_and_degree_equal_the_libtorch_ones() {
         let (objects, tools, _) = scene(3);
         let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
-        let (direct, ops) = (edges_to_objects_direct(&graph, &layout()), edges_to_objects_ops(&graph, &layout()));
+        let (loops, libtorch) = (edges_to_objects_loops(&graph, &layout()), edges_to_objects_libtorch(&graph, &layout()));
         let ints = |t: &Tensor| Vec::<i64>::try_from(t).unwrap();
-        assert!(ints(&direct.1).len() > 100 && ints(&direct.1).len() < graph.num_edges() as usize);
-        assert_eq!(ints(direct.0.as_ref().unwrap()), ints(ops.0.as_ref().unwrap()));
-        assert_eq!((ints(&direct.1), ints(&direct.2)), (ints(&ops.1), ints(&ops.2)));
+        assert!(ints(&loops.1).len() > 100 && ints(&loops.1).len() < graph.num_edges() as usize);
+        assert_eq!(ints(loops.0.as_ref().unwrap()), ints(libtorch.0.as_ref().unwrap()));
+        assert_eq!((ints(&loops.1), ints(&loops.2)), (ints(&libtorch.1), ints(&libtorch.2)));
         let ones = Tensor::ones([graph.num_edges(), 1], (Kind::Float, Device::Cpu));
         let want = aggregate(&ones, &graph).clamp_min(1.0).reciprocal();
         assert!(inverse_degree(&graph).allclose(&want, 1e-7, 0.0, false));
     }
 
     #[test]
-    fn the_direct_node_features_equal_the_libtorch_ones() {
+    fn the_loop_node_features_equal_the_libtorch_ones() {
         let _rng = crate::seeded_torch(9);
         let l = SceneLayout { objects: 2, tools: 2, points: 20 };
         let opts = (Kind::Float, Device::Cpu);
@@ -1375,25 +778,11 @@ mod tests {
         let physics = Tensor::randn([3, 2, 16], opts);
         let (ca, cb) = (Tensor::randn([3, 40, 5], opts), Tensor::randn([3, 40, 5], opts));
         for codes in [Some((&ca, &cb)), None] {
-            let direct = node_features_direct(&l, &objects, &prev, &now, &physics, codes);
-            let ops = node_features_ops(&l, &objects, &prev, &now, &physics, codes);
-            assert_eq!(direct.size(), ops.size());
+            let loops = node_features_loops(&l, &objects, &prev, &now, &physics, codes);
+            let libtorch = node_features_libtorch(&l, &objects, &prev, &now, &physics, codes);
+            assert_eq!(loops.size(), libtorch.size());
             // One float32 rounding of the offsets (the means sum in another order).
-            assert!(direct.allclose(&ops, 1e-6, 1e-6, false), "{}", (&direct - &ops).abs().max());
-        }
-    }
-
-    #[test]
-    fn the_direct_lstm_input_equals_the_libtorch_one() {
-        let _rng = crate::seeded_torch(8);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let l = SceneLayout { objects: 2, tools: 2, points: 20 };
-        for tool_input in [true, false] {
-            let est = Estimator::new(&(vs.root() / format!("e{tool_input}")), &DynamicsConfig { hidden_dim: 16, lstm_tool_input: tool_input, ..Default::default() }, l).unwrap();
-            let (x, h) = (Tensor::randn([3 * l.nodes(), 29], (Kind::Float, Device::Cpu)), Tensor::randn([3 * l.nodes(), 16], (Kind::Float, Device::Cpu)));
-            let (direct, ops) = (est.lstm_input_direct(&x, &h, 3), est.lstm_input_ops(&x, &h, 3));
-            assert_eq!(direct.size(), [6, if tool_input { 3 * 45 } else { 45 }]);
-            assert!(direct.allclose(&ops, 1e-5, 1e-6, false), "{tool_input}: {}", (&direct - &ops).abs().max());
+            assert!(loops.allclose(&libtorch, 1e-6, 1e-6, false), "{}", (&loops - &libtorch).abs().max());
         }
     }
 
@@ -1402,7 +791,7 @@ mod tests {
         let _rng = crate::seeded_torch(11);
         let (_vs, net, graph, x) = small_net(3);
         let l = layout();
-        let (full, pruned) = (net.propagate_with(&x, &graph, &l, false), net.propagate_with(&x, &graph, &l, true));
+        let (full, pruned) = (net.propagate_folded(&x, &graph, &l, false), net.propagate_folded(&x, &graph, &l, true));
         let objects_of = |h: &Tensor| h.view([3, l.nodes(), 24]).narrow(1, 0, l.object_nodes());
         assert!(objects_of(&full).allclose(&objects_of(&pruned), 1e-5, 1e-6, false));
         // The tool nodes' states do differ: the shortcut is not a no-op.
@@ -1420,29 +809,6 @@ mod tests {
         let w = Tensor::cat(&[&m.first[0].ws, &m.first[1].ws], 1);
         let joined = Tensor::cat(&[&a, &b], 1).matmul(&w.tr()) + m.first[0].bs.as_ref().unwrap();
         assert!(split.allclose(&m.finish(joined), 1e-5, 1e-6, false));
-    }
-
-    #[test]
-    fn rollout_matches_repeated_steps_and_shares_one_state() {
-        let _rng = crate::seeded_torch(13);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let pred = Predictor::new(&vs.root(), &DynamicsConfig::default(), layout()).unwrap();
-        let (objects, tools_prev, _) = scene(1);
-        let physics = sample_physics0(1, 1, 16, 0.1, 5, Device::Cpu);
-        // Three paths of 4 steps pushing at different speeds along x.
-        let paths: Vec<Tensor> = (0..3)
-            .map(|k| Tensor::stack(&(0..5).map(|s| &tools_prev + Tensor::from_slice(&[0.002 * (k + 1) as f32 * s as f32, 0.0, 0.0]).view([1, 1, 3])).collect::<Vec<_>>(), 1))
-            .collect();
-        let paths = Tensor::cat(&paths, 0);
-        let out = tch::no_grad(|| pred.rollout(&objects, &physics, &paths));
-        assert_eq!(out.size(), [3, 4, 20, 3]);
-        for k in 0..3 {
-            let mut cur = objects.shallow_clone();
-            for s in 0..4 {
-                cur = tch::no_grad(|| pred.step(&cur, &physics, &paths.get(k).get(s).unsqueeze(0), &paths.get(k).get(s + 1).unsqueeze(0)));
-                assert!(cur.allclose(&out.get(k).get(s).unsqueeze(0), 1e-5, 1e-6, false), "path {k} step {s}");
-            }
-        }
     }
 
     /// Euler angles back from R = Rz(c) Ry(b) Rx(a) (|b| < 90 deg).

@@ -1,22 +1,46 @@
-//! Episodes for the dynamics from recorded bags: each particle observation is a step, paired
-//! with the tactile frame of the nearest stamp. Tactile frames are made by the tactile_encoder
-//! node's core over the bag's bubble topics (the same code the node runs), so training sees
-//! exactly what the node would publish.
+//! Recorded episodes: rosbag2 bags -> the episodes the learned models are trained and evaluated on.
+//!
+//! Each particle observation (`/robopack/particles` from the point tracker, or the simulator's
+//! `/sim/particles`) is a step, paired with the tactile frame of the nearest stamp. Tactile frames
+//! are made by the tactile_encoder node's core over the bag's bubble topics (the same code the node
+//! runs), so training sees exactly what the node would publish. Topics are `msgs::topics`
+//! constants. [`tactile_signals`] gives the autoencoder's training rows of a bag.
+//!
+//! Left out: bags whose particle clouds change their number of objects mid-episode are refused, not
+//! split; a step without a two-bubble tactile frame within 20 ms is dropped.
 
 use std::path::{Path, PathBuf};
 
 use msgs::sensor_msgs::PointCloud2;
-use msgs::{cdr, topics};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use msgs::topics::{self, Topic};
+use msgs::cdr;
+use nalgebra::{Isometry3, Point3};
 use robopack_model::data::{EpisodeData, HeldStep, StepData};
-use robopack_model::dynamics::SceneLayout;
+use robopack_model::config::SceneLayout;
 use robopack_model::tactile_ae::TactileEncoder;
+use robopack_model::task::Task;
 use rosbag2::Bag;
 use sim::scene::HeldObject;
 use tactile_encoder::config::TactileEncoderConfig;
 use tactile_encoder::core::{CoreConfig, EncoderCore, TactileFrame};
 
-use crate::CliError;
+mod signals;
+
+pub use signals::tactile_signals;
+
+/// What can go wrong reading episodes; each names the bag (and the topic where one is at fault).
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeError {
+    #[error("{}: {message}", bag.display())]
+    Bag { bag: PathBuf, message: String },
+    #[error("no bags (directories with metadata.yaml) under {0:?}")]
+    NoBags(Vec<PathBuf>),
+}
+
+/// An error about `bag`.
+fn bag_error(bag: &Path) -> impl Fn(String) -> EpisodeError + '_ {
+    move |message| EpisodeError::Bag { bag: bag.to_path_buf(), message }
+}
 
 /// Where the object particles come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,26 +52,35 @@ pub enum ParticleSource {
 }
 
 impl ParticleSource {
-    pub fn topic(&self) -> &'static str {
-        match self {
-            ParticleSource::Tracked => "/robopack/particles",
-            ParticleSource::GroundTruth => "/sim/particles",
+    /// `GroundTruth` when `ground_truth`, else `Tracked`.
+    pub fn of(ground_truth: bool) -> ParticleSource {
+        if ground_truth {
+            ParticleSource::GroundTruth
+        } else {
+            ParticleSource::Tracked
         }
     }
+
+    pub fn topic(&self) -> Topic<PointCloud2> {
+        match self {
+            ParticleSource::Tracked => topics::PARTICLES,
+            ParticleSource::GroundTruth => topics::SIM_PARTICLES,
+        }
+    }
+}
+
+/// How bags become episodes: the tactile autoencoder that encodes the bubbles, where the object
+/// particles come from, and the held object to add as the scene's last tool, if any.
+#[derive(Debug, Clone, Copy)]
+pub struct EpisodeSource<'a> {
+    pub tactile_checkpoint: &'a Path,
+    pub particles: ParticleSource,
+    pub held: Option<HeldObject>,
 }
 
 /// The push-phase selection in words (see `EpisodeData::push_phase`), for messages and tables.
 pub fn push_band_text(band_m: f32) -> String {
     format!("tools within {:.0} mm of their lowest height in the episode", band_m * 1000.0)
-}
-
-/// `--push-band-m`: a positive height in metres.
-pub fn check_push_band(band_m: f32) -> Result<f32, CliError> {
-    if band_m.is_finite() && band_m > 0.0 {
-        Ok(band_m)
-    } else {
-        Err(CliError::Usage(format!("--push-band-m must be a positive height in metres, got {band_m}")))
-    }
 }
 
 /// A step is paired with a tactile frame at most this far from its stamp.
@@ -76,17 +109,17 @@ pub fn find_bags(paths: &[PathBuf]) -> Vec<PathBuf> {
 }
 
 /// The tactile frames of a bag, in stamp order.
-fn tactile_frames(msgs: &[rosbag2::RawMessage], encoder: TactileEncoder, bag: &Path) -> Result<Vec<TactileFrame>, CliError> {
-    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+fn tactile_frames(msgs: &[rosbag2::RawMessage], encoder: TactileEncoder, bag: &Path) -> Result<Vec<TactileFrame>, EpisodeError> {
+    let err = bag_error(bag);
     let mut core = EncoderCore::new(CoreConfig::from_params(&TactileEncoderConfig::default()), encoder);
     let mut frames = Vec::new();
     for m in msgs {
-        let bubble = |suffix: &str| topics::BUBBLES.iter().copied().find(|b| m.topic == format!("/bubble_{b}/{suffix}"));
-        let out = if let Some(b) = bubble("depth/image_rect_raw") {
+        let bubble = |name: fn(u8) -> String| topics::BUBBLES.iter().copied().find(|&b| m.topic == name(b));
+        let out = if let Some(b) = bubble(|b| topics::bubble_depth(b).name.to_string()) {
             core.on_depth(b, cdr::decode(&m.data).map_err(|e| err(e.to_string()))?)
-        } else if let Some(b) = bubble("flow") {
+        } else if let Some(b) = bubble(|b| topics::bubble_flow(b).name.to_string()) {
             core.on_flow(b, cdr::decode(&m.data).map_err(|e| err(e.to_string()))?)
-        } else if let Some(b) = bubble("depth/camera_info") {
+        } else if let Some(b) = bubble(|b| topics::bubble_depth_info(b).name.to_string()) {
             core.on_camera_info(b, &cdr::decode(&m.data).map_err(|e| err(e.to_string()))?).map(|_| Vec::new())
         } else if m.topic == topics::TF_STATIC.name.as_ref() {
             core.on_tf_static(&cdr::decode(&m.data).map_err(|e| err(e.to_string()))?).map(|_| Vec::new())
@@ -107,8 +140,8 @@ pub struct ForceReadings(Vec<Vec<(i64, [f32; 3])>>);
 
 impl ForceReadings {
     /// From a bag's messages; `None` where a bubble has no force messages.
-    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<Option<ForceReadings>, CliError> {
-        let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
+    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<Option<ForceReadings>, EpisodeError> {
+        let err = bag_error(bag);
         let mut per_bubble = Vec::new();
         for b in topics::BUBBLES {
             let topic = topics::bubble_force(b).name.to_string();
@@ -135,18 +168,12 @@ impl ForceReadings {
     }
 }
 
-/// The held object of a task, for `--held-object-particles`.
-pub fn held_object_of(task: &str) -> Result<HeldObject, CliError> {
+/// The held object of a task (the rod; the object to pack), for `held_object_particles`.
+pub fn held_object_of(task: Task) -> HeldObject {
     match task {
-        "box_pushing" => Ok(sim::scene::ROD),
-        "dense_packing" => Ok(sim::scene::PACKING_HELD),
-        other => Err(CliError::Usage(format!("--task must be box_pushing or dense_packing, got '{other}'"))),
+        Task::BoxPushing => sim::scene::ROD,
+        Task::DensePacking => sim::scene::PACKING_HELD,
     }
-}
-
-fn isometry(t: &msgs::geometry_msgs::Vector3, q: &msgs::geometry_msgs::Quaternion) -> Isometry3<f32> {
-    let rotation = UnitQuaternion::new_normalize(Quaternion::new(q.w as f32, q.x as f32, q.y as f32, q.z as f32));
-    Isometry3::from_parts(Translation3::new(t.x as f32, t.y as f32, t.z as f32), rotation)
 }
 
 /// Time-sorted poses `(stamp ns, pose)`.
@@ -155,27 +182,28 @@ struct PoseTrack(Vec<(i64, Isometry3<f32>)>);
 impl PoseTrack {
     /// The end effector's poses (`/franka_robot_state_broadcaster/current_pose`) and the held
     /// object's (the `held_object` transform of `/sim/object_poses`, the simulator's ground truth).
-    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<(PoseTrack, PoseTrack), CliError> {
-        let err = |topic: &str, e: String| CliError::Usage(format!("{}: {topic}: {e}", bag.display()));
+    fn of(msgs: &[rosbag2::RawMessage], bag: &Path) -> Result<(PoseTrack, PoseTrack), EpisodeError> {
+        let err = |topic: &str, e: String| EpisodeError::Bag { bag: bag.to_path_buf(), message: format!("{topic}: {e}") };
         let (ee_topic, held_topic) = (topics::CURRENT_POSE.name.to_string(), topics::SIM_OBJECT_POSES.name.to_string());
         let (mut ee, mut held) = (Vec::new(), Vec::new());
         for m in msgs {
             if m.topic == ee_topic {
                 let p: msgs::geometry_msgs::PoseStamped = cdr::decode(&m.data).map_err(|e| err(&ee_topic, e.to_string()))?;
-                let t = msgs::geometry_msgs::Vector3 { x: p.pose.position.x, y: p.pose.position.y, z: p.pose.position.z };
-                ee.push((p.header.stamp.as_nanos(), isometry(&t, &p.pose.orientation)));
+                let pose = Isometry3::try_from(p.pose).map_err(|e| err(&ee_topic, e.to_string()))?;
+                ee.push((p.header.stamp.as_nanos(), pose));
             } else if m.topic == held_topic {
                 let tf: msgs::tf2_msgs::TFMessage = cdr::decode(&m.data).map_err(|e| err(&held_topic, e.to_string()))?;
-                if let Some(h) = tf.transforms.iter().find(|t| t.child_frame_id == "held_object") {
-                    held.push((h.header.stamp.as_nanos(), isometry(&h.transform.translation, &h.transform.rotation)));
+                if let Some(h) = tf.transforms.into_iter().find(|t| t.child_frame_id == "held_object") {
+                    let pose = Isometry3::try_from(h.transform).map_err(|e| err(&held_topic, format!("held_object: {e}")))?;
+                    held.push((h.header.stamp.as_nanos(), pose));
                 }
             }
         }
         if ee.is_empty() {
-            return Err(err(&ee_topic, "no end-effector pose; --held-object-particles needs it".into()));
+            return Err(err(&ee_topic, "no end-effector pose; the held object's particles need it".into()));
         }
         if held.is_empty() {
-            return Err(err(&held_topic, "no held_object transform; --held-object-particles needs the simulator's ground truth".into()));
+            return Err(err(&held_topic, "no held_object transform; the held object's particles need the simulator's ground truth".into()));
         }
         ee.sort_by_key(|p| p.0);
         held.sort_by_key(|p| p.0);
@@ -211,44 +239,46 @@ fn nearest<T>(sorted: &[(i64, T)], t: i64) -> Option<usize> {
 /// The scenario label from `/sim/scenario` (`scenario: box_1`), or the bag's name.
 fn scenario_of(msgs: &[rosbag2::RawMessage], bag: &Path) -> String {
     msgs.iter()
-        .find(|m| m.topic == "/sim/scenario")
+        .find(|m| m.topic == topics::SIM_SCENARIO.name.as_ref())
         .and_then(|m| cdr::decode::<msgs::std_msgs::String>(&m.data).ok())
         .and_then(|s| s.data.lines().find_map(|l| l.strip_prefix("scenario: ").map(|v| v.trim().to_string())))
         .unwrap_or_else(|| bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default())
 }
 
 /// A bag's messages.
-fn read_bag(bag: &Path) -> Result<Vec<rosbag2::RawMessage>, CliError> {
-    Bag::open(bag).and_then(|b| b.messages()).map_err(|e| CliError::Usage(format!("{}: {e}", bag.display())))
+fn read_bag(bag: &Path) -> Result<Vec<rosbag2::RawMessage>, EpisodeError> {
+    Bag::open(bag).and_then(|b| b.messages()).map_err(|e| EpisodeError::Bag { bag: bag.to_path_buf(), message: e.to_string() })
 }
 
-/// One bag as an episode; with `held`, the held object is the scene's last tool (see
+/// One bag as an episode; with a held object, it is the scene's last tool (see
 /// [`StepData::held`]).
-pub fn load_episode(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<EpisodeData, CliError> {
-    episode_of(&read_bag(bag)?, bag, tactile_checkpoint, source, held)
+pub fn load_episode(bag: &Path, source: &EpisodeSource) -> Result<EpisodeData, EpisodeError> {
+    episode_of(&read_bag(bag)?, bag, source)
 }
 
 /// One bag as an episode and its force readings, from one read of the bag.
-pub fn load_episode_and_forces(bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<(EpisodeData, Option<ForceReadings>), CliError> {
+pub fn load_episode_and_forces(bag: &Path, source: &EpisodeSource) -> Result<(EpisodeData, Option<ForceReadings>), EpisodeError> {
     let msgs = read_bag(bag)?;
-    Ok((episode_of(&msgs, bag, tactile_checkpoint, source, held)?, ForceReadings::of(&msgs, bag)?))
+    Ok((episode_of(&msgs, bag, source)?, ForceReadings::of(&msgs, bag)?))
 }
 
 /// The episode in a bag's messages.
-fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>) -> Result<EpisodeData, CliError> {
-    let err = |e: String| CliError::Usage(format!("{}: {e}", bag.display()));
-    let encoder = TactileEncoder::load(tactile_checkpoint, tch::Device::Cpu).map_err(|e| err(format!("tactile checkpoint: {e}")))?;
+fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, source: &EpisodeSource) -> Result<EpisodeData, EpisodeError> {
+    let err = bag_error(bag);
+    let encoder = TactileEncoder::load(source.tactile_checkpoint, tch::Device::Cpu).map_err(|e| err(format!("tactile checkpoint: {e}")))?;
     let tactile = tactile_frames(msgs, encoder, bag)?;
-    let poses = held.map(|h| PoseTrack::of(msgs, bag).map(|p| (p, h.particles()))).transpose()?;
+    let poses = source.held.map(|h| PoseTrack::of(msgs, bag).map(|p| (p, h.particles()))).transpose()?;
+    let particles = source.particles.topic();
+    let topic = particles.name.as_ref();
     let mut steps = Vec::new();
     let mut layout: Option<SceneLayout> = None;
-    for m in msgs.iter().filter(|m| m.topic == source.topic()) {
-        let cloud: PointCloud2 = cdr::decode(&m.data).map_err(|e| err(e.to_string()))?;
-        let xyz = cloud.read_xyz().map_err(|e| err(format!("{}: {e}", source.topic())))?;
-        let object = cloud.read_column::<u32>("object").map_err(|e| err(format!("{}: {e}", source.topic())))?;
+    for m in msgs.iter().filter(|m| m.topic == topic) {
+        let cloud: PointCloud2 = cdr::decode(&m.data).map_err(|e| err(format!("{topic}: {e}")))?;
+        let xyz = cloud.read_xyz().map_err(|e| err(format!("{topic}: {e}")))?;
+        let object = cloud.read_column::<u32>("object").map_err(|e| err(format!("{topic}: {e}")))?;
         let objects = object.iter().copied().max().unwrap_or(0) as i64;
         if objects == 0 || xyz.len() as i64 != objects * 20 {
-            return Err(err(format!("{}: {} points for {objects} objects; 20 per object expected", source.topic(), xyz.len())));
+            return Err(err(format!("{topic}: {} points for {objects} objects; 20 per object expected", xyz.len())));
         }
         let t = cloud.header.stamp.as_nanos();
         let Some(frame) = tactile.iter().min_by_key(|f| (f.stamp.as_nanos() - t).abs()) else { continue };
@@ -277,7 +307,7 @@ fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Pat
         steps.push(StepData { stamp_ns: t, objects: xyz, tools, codes, held });
     }
     let Some(layout) = layout else {
-        return Err(err(format!("no {} message paired with a two-bubble tactile frame", source.topic())));
+        return Err(err(format!("no {topic} message paired with a two-bubble tactile frame")));
     };
     let name = bag.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
     let ep = EpisodeData { name, scenario: scenario_of(msgs, bag), layout, steps };
@@ -285,73 +315,27 @@ fn episode_of(msgs: &[rosbag2::RawMessage], bag: &Path, tactile_checkpoint: &Pat
     Ok(ep)
 }
 
-/// Every bag under `paths` as an episode, with a progress line.
-pub fn load_episodes(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>, what: &str) -> Result<Vec<EpisodeData>, CliError> {
-    load_each(paths, what, |b| load_episode(b, tactile_checkpoint, source, held))
+/// Every bag under `paths` as an episode; `progress(done, total)` after each bag.
+pub fn load_episodes(paths: &[PathBuf], source: &EpisodeSource, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<EpisodeData>, EpisodeError> {
+    load_each(paths, progress, |b| load_episode(b, source))
 }
 
 /// [`load_episodes`] with each bag's force readings.
-pub fn load_episodes_and_forces(paths: &[PathBuf], tactile_checkpoint: &Path, source: ParticleSource, held: Option<HeldObject>, what: &str) -> Result<Vec<(EpisodeData, Option<ForceReadings>)>, CliError> {
-    load_each(paths, what, |b| load_episode_and_forces(b, tactile_checkpoint, source, held))
+pub fn load_episodes_and_forces(paths: &[PathBuf], source: &EpisodeSource, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<(EpisodeData, Option<ForceReadings>)>, EpisodeError> {
+    load_each(paths, progress, |b| load_episode_and_forces(b, source))
 }
 
-/// `load` on every bag under `paths`, with a progress line.
-fn load_each<T>(paths: &[PathBuf], what: &str, load: impl Fn(&Path) -> Result<T, CliError>) -> Result<Vec<T>, CliError> {
+/// `load` on every bag under `paths`, in path order.
+fn load_each<T>(paths: &[PathBuf], progress: &mut dyn FnMut(usize, usize), load: impl Fn(&Path) -> Result<T, EpisodeError>) -> Result<Vec<T>, EpisodeError> {
     let bags = find_bags(paths);
     if bags.is_empty() {
-        return Err(CliError::Usage(format!("no bags (directories with metadata.yaml) under {paths:?}")));
+        return Err(EpisodeError::NoBags(paths.to_vec()));
     }
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(bags.len());
     for (i, b) in bags.iter().enumerate() {
-        eprint!("\r[{what}] reading bags {}/{}   ", i + 1, bags.len());
         out.push(load(b)?);
+        progress(i + 1, bags.len());
     }
-    eprintln!();
     Ok(out)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const BAG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../bags/box_pushing/box_pushing_box_1_seed0");
-    const TACTILE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../model/checkpoints/tactile/box_pushing");
-
-    #[test]
-    fn the_rod_is_the_third_tool_where_asked_for_and_its_pose_is_the_simulators() {
-        let msgs = read_bag(Path::new(BAG)).unwrap();
-        let (bag, tactile) = (Path::new(BAG), Path::new(TACTILE));
-        let plain = episode_of(&msgs, bag, tactile, ParticleSource::GroundTruth, None).unwrap();
-        let ep = episode_of(&msgs, bag, tactile, ParticleSource::GroundTruth, Some(sim::scene::ROD)).unwrap();
-        assert_eq!((plain.layout.tools, ep.layout.tools), (2, 3));
-        // The same steps, bubbles, codes and objects; the rod's 20 points come after, uncoded.
-        assert_eq!(ep.steps.len(), plain.steps.len());
-        let reach = sim::scene::ROD.reach_below_grip_m();
-        let mut lowest_tip = f32::INFINITY;
-        for (a, b) in ep.steps.iter().zip(&plain.steps) {
-            assert_eq!((&a.objects, &a.tools[..40], &a.codes[..40]), (&b.objects, &b.tools[..], &b.codes[..]));
-            assert!(a.codes[40..].iter().flatten().all(|&c| c == 0.0) && b.held.is_none());
-            let held = a.held.as_ref().unwrap();
-            // The points in the grip, carried by the end effector, are the recorded ones.
-            for (p, q) in held.in_ee.iter().zip(&a.tools[40..]) {
-                let back = held.to_base(p);
-                assert!((0..3).all(|k| (back[k] - q[k]).abs() < 1e-5), "{back:?} vs {q:?}");
-            }
-            // The tip (the first particle) hangs the rod's reach below the grip point (the grip
-            // is compliant: within 1 cm; pushing, the rod tilts by up to about 10 degrees), in the
-            // base frame and, as a distance, in the grip.
-            let (tip, ee) = (a.tools[40], held.ee_position);
-            assert!((ee[2] - tip[2] - reach).abs() < 0.01 && (ee[0] - tip[0]).hypot(ee[1] - tip[1]) < 0.025, "tip {tip:?}, grip point {ee:?}, reach {reach}");
-            let in_grip = held.in_ee[0].iter().map(|x| x * x).sum::<f32>().sqrt();
-            assert!((in_grip - reach).abs() < 0.01, "tip {in_grip} m from the grip point");
-            lowest_tip = lowest_tip.min(a.tools[40][2]);
-        }
-        // Pushing, the tip is 12 mm above the table (EE_PUSH_HEIGHT_M), give or take the grip.
-        assert!((0.0..0.025).contains(&lowest_tip), "lowest tip at {lowest_tip} m");
-        // A bag without the simulator's poses cannot give the rod.
-        let no_truth: Vec<rosbag2::RawMessage> = msgs.iter().filter(|m| m.topic != "/sim/object_poses").cloned().collect();
-        let e = episode_of(&no_truth, bag, tactile, ParticleSource::GroundTruth, Some(sim::scene::ROD)).unwrap_err();
-        let CliError::Usage(e) = e else { panic!("{e:?}") };
-        assert!(e.contains("/sim/object_poses") && e.contains("held_object"), "{e}");
-    }
-}

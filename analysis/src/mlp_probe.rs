@@ -8,7 +8,7 @@
 
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
-use robopack_model::training::{mix_seed, Rng};
+use robopack_model::rng::{mix_seed, Rng};
 
 /// The probe's shape and training: two tanh hidden layers, full-batch Adam with L2 weight decay.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,7 +116,7 @@ mod tests {
         let probe = MlpProbe::default();
         let acc = probe.cv_accuracy(&x, &y, 2, &folds, 1);
         assert!(acc > 0.9, "{acc}");
-        let linear = crate::eval_latents::cv_accuracy(&x, &y, 2, &folds, 1e-3);
+        let linear = crate::probe::cv_accuracy(&x, &y, 2, &folds, 1e-3);
         assert!(linear < 0.7, "a linear probe cannot: {linear}");
         assert_eq!(probe.cv_accuracy(&x, &y, 2, &folds, 1), acc, "deterministic");
         let mut shuffled = y.clone();
