@@ -11,12 +11,12 @@
 
 use std::path::{Path, PathBuf};
 
+use msgs::cdr;
 use msgs::sensor_msgs::PointCloud2;
 use msgs::topics::{self, Topic};
-use msgs::cdr;
 use nalgebra::{Isometry3, Point3};
-use robopack_model::data::{EpisodeData, HeldStep, StepData};
 use robopack_model::config::SceneLayout;
+use robopack_model::data::{EpisodeData, HeldStep, StepData};
 use robopack_model::tactile_ae::TactileEncoder;
 use robopack_model::task::Task;
 use rosbag2::Bag;
@@ -338,4 +338,3 @@ fn load_each<T>(paths: &[PathBuf], progress: &mut dyn FnMut(usize, usize), load:
     }
     Ok(out)
 }
-

@@ -21,12 +21,8 @@ pub fn tactile_signals(bag: &Path) -> Result<Vec<[f32; 5]>, EpisodeError> {
     let mut rows = Vec::new();
     for b in topics::BUBBLES {
         let (dt, ft, it) = (topics::bubble_depth(b).name.to_string(), topics::bubble_flow(b).name.to_string(), topics::bubble_depth_info(b).name.to_string());
-        let depth: Vec<(i64, Image)> = msgs
-            .iter()
-            .filter(|m| m.topic == dt)
-            .map(|m| cdr::decode::<Image>(&m.data).map(|i| (i.header.stamp.as_nanos(), i)))
-            .collect::<Result<_, _>>()
-            .map_err(|e| err(e.to_string()))?;
+        let depth: Vec<(i64, Image)> =
+            msgs.iter().filter(|m| m.topic == dt).map(|m| cdr::decode::<Image>(&m.data).map(|i| (i.header.stamp.as_nanos(), i))).collect::<Result<_, _>>().map_err(|e| err(e.to_string()))?;
         let Some(info) = msgs.iter().find(|m| m.topic == it) else { continue };
         let info: CameraInfo = cdr::decode(&info.data).map_err(|e| err(e.to_string()))?;
         if depth.is_empty() {
@@ -48,4 +44,3 @@ pub fn tactile_signals(bag: &Path) -> Result<Vec<[f32; 5]>, EpisodeError> {
     }
     Ok(rows)
 }
-

@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Device};
 
+use crate::config::train::TrainConfig;
 use crate::config::{DynamicsConfig, SceneLayout};
 use crate::estimator::Estimator;
 use crate::predictor::Predictor;
-use crate::config::train::TrainConfig;
 use crate::ModelError;
 
 /// The schema this build writes.
@@ -119,9 +119,9 @@ pub fn load(stem: &Path, device: Device) -> Result<(Dynamics, CheckpointMeta), M
 mod v1 {
     use serde::Deserialize;
 
+    use crate::config::train::TrainConfig;
     use crate::config::{DynamicsConfig, SceneLayout};
     use crate::task::Task;
-    use crate::config::train::TrainConfig;
 
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]

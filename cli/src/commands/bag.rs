@@ -49,7 +49,6 @@ pub enum BagCommand {
     },
 }
 
-
 /// Runs a bag command; record finishes its bag on a signal itself.
 pub async fn run(command: BagCommand, ros: &RosArgs) -> Result<(), CliError> {
     match command {
@@ -90,4 +89,3 @@ pub async fn record(
     let args = bag::RecordArgs { output, topics, all, duration, compress: !no_compression };
     bag::record(cli_node(ros)?, args, stop).await
 }
-

@@ -42,17 +42,14 @@ pub struct CollectCommand {
 
 pub fn collect(a: CollectCommand) -> Result<(), CliError> {
     let CollectCommand { task, episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction, approach_m } = a;
-        let support_friction = collect::parse_support_friction(&support_friction)?;
-        let approach_m = collect::check_approach(approach_m)?;
-        let boxes = boxes
-            .iter()
-            .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
-            .collect::<Result<Vec<_>, _>>()?;
-        let args = collect::CollectArgs { task: task.name().to_string(), episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction, approach_m };
-        for dir in collect::collect(&args)? {
-            println!("{}", dir.display());
-        }
-        Ok(())
+    let support_friction = collect::parse_support_friction(&support_friction)?;
+    let approach_m = collect::check_approach(approach_m)?;
+    let boxes = boxes.iter().map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)")))).collect::<Result<Vec<_>, _>>()?;
+    let args = collect::CollectArgs { task: task.name().to_string(), episodes, seed, output, pushes, boxes, camera_rate_hz, ground_truth_rate_hz, support_friction, approach_m };
+    for dir in collect::collect(&args)? {
+        println!("{}", dir.display());
+    }
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -93,7 +90,6 @@ pub enum SimCommand {
     },
 }
 
-
 pub fn run(command: SimCommand) -> Result<(), CliError> {
     match command {
         SimCommand::PushResponse { boxes, seed, seeds, support_friction, grip_stiffness_n_m, grip_angular_stiffness_nm_rad } => {
@@ -101,10 +97,8 @@ pub fn run(command: SimCommand) -> Result<(), CliError> {
             let mut world = collect::PushWorld { support_friction: collect::parse_support_friction(&support_friction)?, ..Default::default() };
             world.grip.linear_stiffness_n_m = grip_stiffness_n_m.unwrap_or(world.grip.linear_stiffness_n_m);
             world.grip.angular_stiffness_nm_rad = grip_angular_stiffness_nm_rad.unwrap_or(world.grip.angular_stiffness_nm_rad);
-            let boxes = boxes
-                .iter()
-                .map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)"))))
-                .collect::<Result<Vec<_>, _>>()?;
+            let boxes =
+                boxes.iter().map(|b| sim::scene::BoxConfig::from_name(b).ok_or_else(|| CliError::Usage(format!("--boxes: unknown box '{b}' (box_1..box_4)")))).collect::<Result<Vec<_>, _>>()?;
             print!("{}", collect::push_response_table(&boxes, seed, seeds, world)?);
             Ok(())
         }

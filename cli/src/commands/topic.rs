@@ -116,11 +116,7 @@ pub async fn echo(a: EchoArgs, ros: &RosArgs) -> Result<(), CliError> {
         Some(t) => t,
         None => topic::discover_type(&node, &topic, wait).await?,
     };
-    let view = YamlView {
-        truncate_length: (a.truncate_length > 0).then_some(a.truncate_length),
-        no_arr: a.no_arr,
-        no_str: a.no_str,
-    };
+    let view = YamlView { truncate_length: (a.truncate_length > 0).then_some(a.truncate_length), no_arr: a.no_arr, no_str: a.no_str };
     registry::visit(&type_name, topic::Echo { node, topic, qos, count: a.count, view })?.await
 }
 
@@ -137,7 +133,6 @@ pub async fn publish(a: PubArgs, ros: &RosArgs) -> Result<(), CliError> {
     let p = topic::Pub { node, topic, qos, yaml, rate_hz: a.rate, times, wait_for_subscribers: wait, quiet: a.quiet };
     registry::visit(&a.type_name, p)?.await
 }
-
 
 pub async fn list(show_types: bool, wait_s: f64, ros: &RosArgs) -> Result<(), CliError> {
     let node = cli_node(ros)?;

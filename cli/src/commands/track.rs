@@ -27,15 +27,20 @@ pub struct TrackCommand {
 
 pub fn run(a: TrackCommand) -> Result<(), CliError> {
     let TrackCommand { bag, output, task, overlay, camera, frame } = a;
-        let r = track::track(&track::TrackArgs { bag, output: output.clone(), task: task.name().to_string(), overlay, camera, frame })?;
-        println!("tracked {} frame sets of {} in the bag ({} partial, {} skipped, {} bad messages); {:.1} ms per frame set", r.frames, r.camera_frame_sets, r.partial, r.skipped, r.bad_messages, r.mean_track_ms);
-        match r.error.as_ref().and_then(|e| Some((e.mean_mm()?, e.p95_mm()?, e.errors.len(), e.max_motion_m))) {
-            Some((mean, p95, n, motion)) => println!("tracking error vs {} over {n} frames: mean {mean:.2} mm, p95 {p95:.2} mm (largest true motion {:.1} mm)", msgs::topics::SIM_PARTICLES.name, 1000.0 * motion),
-            None => println!("no /sim/particles ground truth: tracking error not measured"),
+    let r = track::track(&track::TrackArgs { bag, output: output.clone(), task: task.name().to_string(), overlay, camera, frame })?;
+    println!(
+        "tracked {} frame sets of {} in the bag ({} partial, {} skipped, {} bad messages); {:.1} ms per frame set",
+        r.frames, r.camera_frame_sets, r.partial, r.skipped, r.bad_messages, r.mean_track_ms
+    );
+    match r.error.as_ref().and_then(|e| Some((e.mean_mm()?, e.p95_mm()?, e.errors.len(), e.max_motion_m))) {
+        Some((mean, p95, n, motion)) => {
+            println!("tracking error vs {} over {n} frames: mean {mean:.2} mm, p95 {p95:.2} mm (largest true motion {:.1} mm)", msgs::topics::SIM_PARTICLES.name, 1000.0 * motion)
         }
-        println!("wrote {}", output.display());
-        if let Some(p) = r.overlay {
-            println!("overlay {}", p.display());
-        }
-        Ok(())
+        None => println!("no /sim/particles ground truth: tracking error not measured"),
+    }
+    println!("wrote {}", output.display());
+    if let Some(p) = r.overlay {
+        println!("overlay {}", p.display());
+    }
+    Ok(())
 }

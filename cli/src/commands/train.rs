@@ -9,13 +9,13 @@ use clap::{ArgMatches, Args};
 use episodes::{held_object_of, load_episodes, EpisodeSource, ParticleSource};
 use indicatif::ProgressBar;
 use robopack_model::checkpoint::CheckpointMeta;
-use robopack_model::training::run::{self, loss_curve_path, Observer, RunOptions};
 use robopack_model::config::train::{self as config, Preset, TrainConfig};
+use robopack_model::training::run::{self, loss_curve_path, Observer, RunOptions};
 
 use super::progress;
 use crate::error::usage;
-use analysis::plot::{log_plot_png, Axes, Series};
 use crate::CliError;
+use analysis::plot::{log_plot_png, Axes, Series};
 
 #[derive(Args)]
 pub struct TrainArgs {

@@ -29,16 +29,22 @@ pub struct TrainTactileCommand {
 
 pub fn run(a: TrainTactileCommand) -> Result<(), CliError> {
     let TrainTactileCommand { bags, output, epochs, held_out_fraction, seed, activation, device } = a;
-        let activation = match activation.as_str() {
-            "relu" => robopack_model::mlp::Activation::Relu,
-            "tanh" => robopack_model::mlp::Activation::Tanh,
-            other => return Err(CliError::Usage(format!("--activation {other}: expected relu or tanh"))),
-        };
-        let config = robopack_model::tactile_ae::TactileAeConfig { activation, ..Default::default() };
-        let r = train_tactile::train(&train_tactile::TrainArgs { bags, output: output.clone(), epochs, held_out_fraction, seed, config, device })?;
-        println!(
-            "trained on {} signals, held out {}; reconstruction MSE (normalised units): train {:.3e}, held-out {:.3e}; {:.1} s; checkpoint {}; loss curve {}",
-            r.train_rows, r.held_out_rows, r.train_mse, r.held_out_mse, r.seconds, output.display(), r.curve.display()
-        );
-        Ok(())
+    let activation = match activation.as_str() {
+        "relu" => robopack_model::mlp::Activation::Relu,
+        "tanh" => robopack_model::mlp::Activation::Tanh,
+        other => return Err(CliError::Usage(format!("--activation {other}: expected relu or tanh"))),
+    };
+    let config = robopack_model::tactile_ae::TactileAeConfig { activation, ..Default::default() };
+    let r = train_tactile::train(&train_tactile::TrainArgs { bags, output: output.clone(), epochs, held_out_fraction, seed, config, device })?;
+    println!(
+        "trained on {} signals, held out {}; reconstruction MSE (normalised units): train {:.3e}, held-out {:.3e}; {:.1} s; checkpoint {}; loss curve {}",
+        r.train_rows,
+        r.held_out_rows,
+        r.train_mse,
+        r.held_out_mse,
+        r.seconds,
+        output.display(),
+        r.curve.display()
+    );
+    Ok(())
 }

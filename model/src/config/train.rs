@@ -188,7 +188,16 @@ impl TrainConfig {
             return bad("sequence_len", format!("at least 2 steps, got {}", self.sequence_len));
         }
         if self.stride == 0 || self.batch_size == 0 || self.epochs == 0 {
-            return bad(if self.stride == 0 { "stride" } else if self.batch_size == 0 { "batch_size" } else { "epochs" }, "must be at least 1".into());
+            return bad(
+                if self.stride == 0 {
+                    "stride"
+                } else if self.batch_size == 0 {
+                    "batch_size"
+                } else {
+                    "epochs"
+                },
+                "must be at least 1".into(),
+            );
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
             return bad("learning_rate", format!("must be positive, got {}", self.learning_rate));
@@ -252,7 +261,11 @@ pub fn resume_differences(saved: &TrainConfig, now: &TrainConfig) -> Result<Vec<
     let diff = differences(saved, now)?;
     let (allowed, refused): (Vec<String>, Vec<String>) = diff.into_iter().partition(|f| RESUMABLE_CHANGES.contains(&f.as_str()));
     if !refused.is_empty() {
-        return Err(ModelError::Config(format!("the checkpoint was trained with a different configuration: {} differ (only {} may change on resume)", refused.join(", "), RESUMABLE_CHANGES.join(", "))));
+        return Err(ModelError::Config(format!(
+            "the checkpoint was trained with a different configuration: {} differ (only {} may change on resume)",
+            refused.join(", "),
+            RESUMABLE_CHANGES.join(", ")
+        )));
     }
     Ok(allowed)
 }

@@ -10,8 +10,8 @@ use std::time::Instant;
 use tch::Device;
 
 use super::{optimizer, split_windows, train_epoch, validation_loss, Plateau};
-use crate::config::train::{resume_differences, TrainConfig};
 use crate::checkpoint::{self, last_stem, optimizer_path, CheckpointMeta, Dynamics, SCHEMA_VERSION};
+use crate::config::train::{resume_differences, TrainConfig};
 use crate::data::EpisodeData;
 use crate::rng::Rng;
 use crate::ModelError;
@@ -156,11 +156,7 @@ pub fn train(config: &TrainConfig, mut episodes: Vec<EpisodeData>, options: &Run
     let start = Instant::now();
     let before = meta.seconds;
     for epoch in meta.epochs..config.epochs {
-        let windows: Vec<_> = if config.batches_per_epoch > 0 {
-            (0..config.batches_per_epoch * config.batch_size).map(|_| train_w[rng.below(train_w.len())]).collect()
-        } else {
-            train_w.clone()
-        };
+        let windows: Vec<_> = if config.batches_per_epoch > 0 { (0..config.batches_per_epoch * config.batch_size).map(|_| train_w[rng.below(train_w.len())]).collect() } else { train_w.clone() };
         let epoch_start = Instant::now();
         let losses = train_epoch(&model, &mut opt, &episodes, &windows, &config, &mut rng, &mut |i, n, mean| observer.batch(epoch, i, n, mean));
         let train_loss = losses.position_mm2;
