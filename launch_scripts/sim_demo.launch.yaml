@@ -1,7 +1,8 @@
 # The main job's process graph (`launch_scripts/demo.sh`): the simulated world with every sensor
-# the real drivers publish, a command moving the end effector (a stand-in until mppi_planner and
-# franka_bridge exist), and a recorder that captures everything for 8 s into a rosbag2 bag, then
-# stops the launch. Nodes are added here as they land (tactile_encoder and point_tracker so far; state_estimator, ... next).
+# the real drivers publish, the perception nodes and the state estimator on them, a command moving
+# the end effector (a stand-in until mppi_planner drives franka_bridge), and a recorder that
+# captures everything for 8 s into a rosbag2 bag, then stops the launch. Without the bridge there
+# are no executed actions, so the estimator steps on tracked frames, as in training.
 # ROBOPACK_DEMO_OUT sets where the bag goes (default out/sim_demo_bag; it must not exist).
 processes:
   - name: sim_world
@@ -13,6 +14,9 @@ processes:
   - name: point_tracker
     exec: point_tracker
     args: [--ros-args, --params-file, nodes/point_tracker/config/point_tracker.yaml]
+  - name: state_estimator
+    exec: state_estimator
+    args: [--ros-args, --params-file, nodes/state_estimator/config/state_estimator.yaml, -p, step_source:=frames]
   - name: commander
     exec: robopack
     args: [pub, /cartesian_impedance_example_controller/equilibrium_pose, geometry_msgs/msg/PoseStamped,

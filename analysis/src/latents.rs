@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use episodes::{held_object_of, load_episodes_and_forces, EpisodeSource, ParticleSource};
 use robopack_model::checkpoint::{self, CheckpointMeta, Dynamics};
 use robopack_model::data::EpisodeData;
-use robopack_model::estimator::{sample_physics0, EstimatorState, TouchStep};
+use robopack_model::estimator::{sample_physics0, EstimatorRun, EstimatorState};
 use tch::{Device, Kind, Tensor};
 
 use crate::mlp_probe::MlpProbe;
@@ -135,34 +135,21 @@ fn row_of(t: &Tensor) -> Result<Vec<f64>, AnalysisError> {
     Ok(Vec::<f64>::try_from(t.reshape([-1]).to_kind(Kind::Double))?)
 }
 
-/// The estimator along `ep` from its first observed particles and `physics0`, with touch only,
-/// for `steps` steps: `xi_t` and the top LSTM layer's hidden state at `t = 0..=steps`.
+/// The estimator along `ep` from its first observed particles and `physics0`, with touch only
+/// ([`EstimatorRun`], the loop the `state_estimator` node runs with `vision: start_only`), for
+/// `steps` steps: `xi_t` and the top LSTM layer's hidden state at `t = 0..=steps`.
 fn estimate_along(model: &Dynamics, meta: &CheckpointMeta, ep: &EpisodeData, steps: usize, physics0: &Tensor) -> Result<(Rows, Rows), AnalysisError> {
-    let l = meta.layout;
-    let to = |pts: &[[f32; 3]], n: i64| Tensor::from_slice(&pts.iter().flatten().copied().collect::<Vec<f32>>()).view([1, n, 3]);
-    let codes = |s: usize| {
-        let c: Vec<f32> = ep.steps[s].codes.iter().flatten().copied().collect();
-        let t = Tensor::from_slice(&c).view([1, l.tool_nodes(), 5]);
-        if meta.config.no_tactile {
-            t.zeros_like()
-        } else {
-            t
-        }
-    };
     let top = |st: &EstimatorState| row_of(&st.lstm.h().get(meta.config.model.lstm_layers - 1));
-    let mut state = model.estimator.initial_state(&to(&ep.steps[0].objects, l.object_nodes()), physics0);
+    let first = &ep.steps[0];
+    let mut run = EstimatorRun::start(&model.estimator, &first.objects, &first.tools, &first.codes, physics0, meta.config.no_tactile);
     let mut xs = vec![row_of(physics0)?];
-    let mut hs = vec![top(&state)?];
-    tch::no_grad(|| {
-        for s in 1..=steps {
-            let (tp, tn) = (to(&ep.steps[s - 1].tools, l.tool_nodes()), to(&ep.steps[s].tools, l.tool_nodes()));
-            let (cp, cn) = (codes(s - 1), codes(s));
-            state = model.estimator.step(&state, &TouchStep { tools_prev: &tp, tools_now: &tn, codes_prev: &cp, codes_now: &cn });
-            xs.push(row_of(&state.physics)?);
-            hs.push(top(&state)?);
-        }
-        Ok((xs, hs))
-    })
+    let mut hs = vec![top(run.state())?];
+    for s in 1..=steps {
+        run.step(&model.estimator, &ep.steps[s].tools, &ep.steps[s].codes);
+        xs.push(row_of(&run.state().physics)?);
+        hs.push(top(run.state())?);
+    }
+    Ok((xs, hs))
 }
 
 /// Runs the estimator along the episodes, fits the probes, writes the plots and CSVs.

@@ -105,9 +105,10 @@ fn demo_launch_runs_the_graph_and_stops_cleanly() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!killed && o.status.success(), "launch failed\n{stderr}");
     assert!(stderr.contains("required process recorder exited"), "{stderr}");
-    // The recorder captured the world: cameras, bubbles, the robot pose moving toward the command.
+    // The recorder captured the world (cameras, bubbles, the robot pose moving toward the
+    // command) and the graph on it (tracked particles, state estimates).
     let info = rosbag2::Bag::open(&out).unwrap().info().unwrap();
-    for t in ["/cam_0/color/image_raw", "/bubble_1/flow", "/bubble_2/force", "/franka_robot_state_broadcaster/current_pose", "/sim/particles"] {
+    for t in ["/cam_0/color/image_raw", "/bubble_1/flow", "/bubble_2/force", "/franka_robot_state_broadcaster/current_pose", "/sim/particles", "/robopack/particles", "/robopack/state_estimate"] {
         assert!(info.topic(t).is_some_and(|t| t.message_count > 5), "{t} missing or empty in the demo recording\n{stderr}");
     }
     assert_eq!(info.topic("/clock").map(|t| t.type_name.as_str()), Some("rosgraph_msgs/msg/Clock"), "/clock recorded with the wrong type");

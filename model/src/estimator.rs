@@ -79,10 +79,8 @@ impl Estimator {
         let per_group = node_input + cfg.hidden_dim;
         let lstm_input = if cfg.lstm_tool_input { per_group * (1 + layout.tools) } else { per_group };
         let lstm = nn::lstm(p / "physics_lstm", lstm_input, cfg.lstm_hidden, lstm_cfg);
-        let mut physics_head = Mlp::new(
-            &(p / "physics_head"),
-            &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation },
-        )?;
+        let mut physics_head =
+            Mlp::new(&(p / "physics_head"), &MlpConfig { input_dim: cfg.lstm_hidden, hidden_dim: cfg.hidden_dim, output_dim: cfg.physics_dim, layers: cfg.mlp_layers, activation: cfg.activation })?;
         physics_head.zero_last_layer();
         let sub = p / "physics_lstm";
         let lstm_weights = (0..cfg.lstm_layers)
@@ -230,6 +228,81 @@ impl Estimator {
         }
         let shape = [self.lstm_weights.len() as i64, rows as i64, width as i64];
         Some(nn::LSTMState((Tensor::from_slice(&h_all).view(shape), Tensor::from_slice(&c_new_all).view(shape))))
+    }
+}
+
+/// The estimator along one observed sequence at batch 1, on plain point lists: what
+/// `eval-latents` runs along an episode and the `state_estimator` node runs online. It keeps the
+/// state and the touch of the last step (tool particles and codes), so that each call takes the
+/// touch at the next step only; with `no_tactile` (the ablation's checkpoints) the codes are
+/// zeroed as in training.
+#[derive(Debug)]
+pub struct EstimatorRun {
+    state: EstimatorState,
+    tools: Tensor,
+    codes: Tensor,
+    no_tactile: bool,
+}
+
+impl EstimatorRun {
+    /// From the observed object particles (`O*P`), the touch at the same time (`T*P` tool
+    /// particles and codes), `physics0` `[1, O, D]` and a zero LSTM state. Runs without
+    /// gradients.
+    pub fn start(estimator: &Estimator, objects: &[[f32; 3]], tools: &[[f32; 3]], codes: &[[f32; 5]], physics0: &Tensor, no_tactile: bool) -> EstimatorRun {
+        let state = tch::no_grad(|| estimator.initial_state(&points_tensor(objects), physics0));
+        EstimatorRun { state, tools: points_tensor(tools), codes: codes_tensor(codes, no_tactile), no_tactile }
+    }
+
+    /// One estimator step with the touch from the last step's to this one.
+    pub fn step(&mut self, estimator: &Estimator, tools: &[[f32; 3]], codes: &[[f32; 5]]) {
+        let (tools, codes) = (points_tensor(tools), codes_tensor(codes, self.no_tactile));
+        self.state = tch::no_grad(|| estimator.step(&self.state, &TouchStep { tools_prev: &self.tools, tools_now: &tools, codes_prev: &self.codes, codes_now: &codes }));
+        self.tools = tools;
+        self.codes = codes;
+    }
+
+    /// Vision: the object particles become the observed ones; the physics vectors and the
+    /// memory are kept.
+    pub fn observe(&mut self, objects: &[[f32; 3]]) {
+        self.state.objects = points_tensor(objects);
+    }
+
+    /// Takes `tools` and `codes` as the last step's touch without stepping: where the tools
+    /// moved between steps without a reported action (the approach to the next push), the next
+    /// step starts from where they are rather than from where the last one ended.
+    pub fn set_touch(&mut self, tools: &[[f32; 3]], codes: &[[f32; 5]]) {
+        self.tools = points_tensor(tools);
+        self.codes = codes_tensor(codes, self.no_tactile);
+    }
+
+    pub fn state(&self) -> &EstimatorState {
+        &self.state
+    }
+
+    /// The estimated object particles, object-major.
+    pub fn objects(&self) -> Vec<[f32; 3]> {
+        let flat = Vec::<f32>::try_from(self.state.objects.to_kind(Kind::Float).contiguous().view([-1])).unwrap_or_default();
+        flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+    }
+
+    /// The physics vectors, `O x D` row-major.
+    pub fn physics(&self) -> Vec<f32> {
+        Vec::<f32>::try_from(self.state.physics.to_kind(Kind::Float).contiguous().view([-1])).unwrap_or_default()
+    }
+}
+
+/// Points as a `[1, N, 3]` float32 tensor.
+fn points_tensor(points: &[[f32; 3]]) -> Tensor {
+    Tensor::from_slice(points.as_flattened()).view([1, points.len() as i64, 3])
+}
+
+/// Tactile codes as a `[1, N, 5]` float32 tensor, zeroed when `zeroed`.
+fn codes_tensor(codes: &[[f32; 5]], zeroed: bool) -> Tensor {
+    let t = Tensor::from_slice(codes.as_flattened()).view([1, codes.len() as i64, 5]);
+    if zeroed {
+        t.zeros_like()
+    } else {
+        t
     }
 }
 
