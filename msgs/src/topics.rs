@@ -8,8 +8,8 @@ use std::marker::PhantomData;
 
 use crate::geometry_msgs::PoseStamped;
 use crate::qos::{self, Qos};
-use crate::robopack_msgs::{ActionPlan, ExecutedAction, Goal, StateEstimate};
 use crate::rcl_interfaces::Log;
+use crate::robopack_msgs::{ActionPlan, ExecutedAction, Goal, StateEstimate};
 use crate::rosgraph_msgs::Clock;
 use crate::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use crate::std_msgs::Float32MultiArray;
@@ -84,12 +84,13 @@ pub const ACTION: Topic<ExecutedAction> = Topic::new("/robopack/action", qos::RE
 pub const STATE_ESTIMATE: Topic<StateEstimate> = Topic::new("/robopack/state_estimate", qos::RELIABLE);
 pub const GOAL: Topic<Goal> = Topic::new("/robopack/goal", qos::LATCHED);
 pub const PLAN: Topic<ActionPlan> = Topic::new("/robopack/plan", qos::RELIABLE);
+/// The latest plan's predicted object particles after every step (x y z object step), for RViz
+/// or Foxglove.
+pub const PLAN_PARTICLES: Topic<PointCloud2> = Topic::new("/robopack/plan/predicted_particles", qos::RELIABLE);
 /// franka_ros2's Cartesian impedance controller target.
-pub const EQUILIBRIUM_POSE: Topic<PoseStamped> =
-    Topic::new("/cartesian_impedance_example_controller/equilibrium_pose", qos::RELIABLE);
+pub const EQUILIBRIUM_POSE: Topic<PoseStamped> = Topic::new("/cartesian_impedance_example_controller/equilibrium_pose", qos::RELIABLE);
 /// franka_ros2's measured end-effector pose.
-pub const CURRENT_POSE: Topic<PoseStamped> =
-    Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
+pub const CURRENT_POSE: Topic<PoseStamped> = Topic::new("/franka_robot_state_broadcaster/current_pose", qos::SENSOR_DATA);
 /// crisp_controllers' Cartesian controller target (the controller in the root namespace; it
 /// ignores the topic while it has more than one publisher).
 pub const CRISP_TARGET_POSE: Topic<PoseStamped> = Topic::new("/target_pose", qos::RELIABLE);
@@ -107,7 +108,7 @@ pub const SIM_SCENARIO: Topic<crate::std_msgs::String> = Topic::new("/sim/scenar
 /// The QoS a topic of the graph is published with, by name: what recorders and players use for
 /// topics they know only by name. Unknown topics get best effort, which matches any publisher.
 pub fn qos_for(name: &str) -> Qos {
-    let known: [(&str, Qos); 16] = [
+    let known: [(&str, Qos); 17] = [
         ("/sim/particles", SIM_PARTICLES.qos),
         ("/sim/object_poses", SIM_OBJECT_POSES.qos),
         ("/sim/scenario", SIM_SCENARIO.qos),
@@ -120,6 +121,7 @@ pub fn qos_for(name: &str) -> Qos {
         ("/robopack/state_estimate", STATE_ESTIMATE.qos),
         ("/robopack/goal", GOAL.qos),
         ("/robopack/plan", PLAN.qos),
+        ("/robopack/plan/predicted_particles", PLAN_PARTICLES.qos),
         ("/cartesian_impedance_example_controller/equilibrium_pose", EQUILIBRIUM_POSE.qos),
         ("/franka_robot_state_broadcaster/current_pose", CURRENT_POSE.qos),
         ("/target_pose", CRISP_TARGET_POSE.qos),

@@ -79,6 +79,15 @@ impl BubbleModel {
         (a - a * a * (d.x * d.x + d.y * d.y) / (2.0 * self.curvature_radius_m)).max(0.5 * a)
     }
 
+    /// A bubble with nothing pressed into it (the gripper has opened and let the object go): the
+    /// rest dome's depth, no flow, no force. (The cameras stay where they were on the end
+    /// effector; the real gripper's fingers spread apart, which the readings do not show.)
+    pub fn render_open(&self) -> BubbleReading {
+        let k = &self.pinhole;
+        let depth_mm = (0..k.height).flat_map(|v| (0..k.width).map(move |u| (u, v))).map(|(u, v)| (self.rest_depth(&k.ray(u, v)) * 1000.0).round() as u16).collect();
+        BubbleReading { depth_mm, flow_px: vec![[0.0; 2]; k.pixels()], force: [0.0; 7] }
+    }
+
     /// Renders bubble `bubble` given the held object's pose in the end-effector frame now and in
     /// the reference (no-shear) frame, and the grip spring's force on it (end-effector frame).
     pub fn render(&self, bubble: u8, held: &HeldObject, rod_in_ee: &Isometry3<f32>, rod_ref_in_ee: &Isometry3<f32>, grip_force_ee: &Vector3<f32>) -> BubbleReading {
@@ -139,6 +148,19 @@ mod tests {
 
     fn rod_at(dx: f32) -> Isometry3<f32> {
         Isometry3::translation(dx, 0.0, -0.03)
+    }
+
+    #[test]
+    fn an_open_gripper_shows_the_rest_dome() {
+        // What a bubble reads with the carton held but not pressed in anywhere beyond the dome
+        // (20 cm below the grip point, out of the membranes' reach) is what it reads open: the dome, no flow, no force.
+        let m = BubbleModel::default();
+        let away = Isometry3::translation(0.0, 0.0, -0.2);
+        let far = m.render(1, &PACKING_HELD, &away, &away, &Vector3::zeros());
+        let open = m.render_open();
+        assert_eq!(open, far);
+        // The apex is 45 mm from the camera; a held carton's face is at 42 mm.
+        assert_eq!(open.depth_mm[(30 * 80 + 40) as usize], 45);
     }
 
     #[test]

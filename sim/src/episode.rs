@@ -164,7 +164,7 @@ impl Episode {
     /// the bubbles' flow reference.
     pub fn new(config: EpisodeConfig) -> Episode {
         let mut rng = Rng::new(config.seed);
-        let mut world = match config.scenario {
+        let world = match config.scenario {
             Scenario::BoxPushing(box_config) => {
                 let box_pose = [0.5 + rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.52, 0.52)];
                 let side = rng.range(0.0, std::f32::consts::TAU);
@@ -180,6 +180,21 @@ impl Episode {
                 World::dense_packing(config.world, &layout, ee)
             }
         };
+        Self::settled(config, world)
+    }
+
+    /// A dense-packing episode with a given tray `layout` and end-effector start instead of the
+    /// seed's (a row shortened, an object moved): settled and referenced as [`Episode::new`]
+    /// does. The seed names the episode only; `/sim/scenario` still says `rows_2x3`, so this is
+    /// for runs that read the world rather than record bags.
+    pub fn dense_packing_with_layout(config: EpisodeConfig, layout: &PackingLayout, ee_start: EeTarget) -> Episode {
+        let world = World::dense_packing(config.world, layout, ee_start);
+        Self::settled(config, world)
+    }
+
+    /// Samples the ground-truth particles, lets the world settle for 0.5 s and takes the
+    /// bubbles' flow reference.
+    fn settled(config: EpisodeConfig, mut world: World) -> Episode {
         let particles = world.objects().iter().map(sample_particles).collect();
         for _ in 0..120 {
             world.step();
@@ -203,6 +218,12 @@ impl Episode {
 
     pub fn command(&mut self, target: EeTarget) {
         self.world.command(target);
+    }
+
+    /// Opens the grip: the held object is let go ([`World::release_held`]); from now on the
+    /// bubbles read as open ([`BubbleModel::render_open`]).
+    pub fn release_held(&mut self) {
+        self.world.release_held();
     }
 
     /// Takes the current rod pose in the grip as the bubbles' no-shear reference (the real
@@ -285,10 +306,13 @@ impl Episode {
         s
     }
 
-    /// The bubbles' readings now.
+    /// The bubbles' readings now (nothing in them once the grip has opened).
     pub fn bubble_readings(&self) -> [BubbleReading; 2] {
-        let (rod, force) = (self.world.rod_in_ee(), self.world.grip_force_ee());
         let m = &self.config.bubble;
+        if self.world.held_released() {
+            return [m.render_open(), m.render_open()];
+        }
+        let (rod, force) = (self.world.rod_in_ee(), self.world.grip_force_ee());
         let held = self.world.held_object();
         [m.render(1, held, &rod, &self.rod_reference, &force), m.render(2, held, &rod, &self.rod_reference, &force)]
     }

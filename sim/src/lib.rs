@@ -12,7 +12,9 @@
 //! - [`shapes`]: the ray intersections both renderers use;
 //! - [`particles`]: ground-truth surface particles with fixed correspondence;
 //! - [`episode`]: an episode with every sensor on its topic and rate, emitted into a [`episode::Sink`];
-//! - [`scripted`]: pushes as macro-actions (direction, contact point, length) turned into waypoints;
+//! - [`scripted`]: pushes as macro-actions (direction, contact point, length) turned into
+//!   waypoints, and the packing task's insertion (lower, open the gripper, lift);
+//! - [`packing`]: the packing task's goal region, its goal point cloud, and the success check;
 //! - [`picture`]: PNG pictures of frames, depth and flow;
 //! - [`collect`]: the data-collection policies (random pushes) and episode (`robopack collect`);
 //! - [`push_response`]: how each box moves, and what a perfect touch sensor reads, under the
@@ -30,6 +32,7 @@ pub mod camera;
 pub mod collect;
 pub mod episode;
 mod error;
+pub mod packing;
 pub mod particles;
 pub mod picture;
 pub mod push_response;

@@ -121,6 +121,43 @@ impl PackingPush {
     }
 }
 
+/// The authors' insertion, run once the end effector has passed their y threshold: lower,
+/// open the gripper, lift.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Insertion {
+    /// How far the end effector goes down before opening (4 cm in the authors' script; the
+    /// workspace's floor may stop it sooner: in dense packing 5 mm below the push height, the
+    /// held object's bottom 1 mm above the tray's floor).
+    pub lower_m: f32,
+    /// Steps between opening and lifting (0.1 s: the gripper opening).
+    pub open_steps: u64,
+    /// How far the end effector goes up after opening (10 cm: the bubbles clear of the tray).
+    pub lift_m: f32,
+    /// Steps to let the tray settle after the lift (1 s).
+    pub settle_steps: u64,
+}
+
+impl Default for Insertion {
+    fn default() -> Self {
+        Insertion { lower_m: 0.04, open_steps: 24, lift_m: 0.10, settle_steps: 240 }
+    }
+}
+
+/// Runs `insertion` from where the end effector is now: lowers it straight down (yaw kept),
+/// opens the grip ([`Episode::release_held`]), lifts it, lets the world settle; each move as
+/// [`drive_to`] with `slack_steps`. Returns the steps taken.
+pub fn insert_held<S: Sink>(episode: &mut Episode, insertion: &Insertion, slack_steps: u64, sink: &mut S) -> u64 {
+    let (at, yaw_rad) = (episode.world().ee_pose().translation.vector, episode.world().ee_yaw());
+    let mut steps = drive_to(episode, EeTarget { position: at - Vector3::z() * insertion.lower_m, yaw_rad }, slack_steps, sink, |_| {});
+    episode.release_held();
+    wait(episode, insertion.open_steps, sink);
+    let low = episode.world().ee_pose().translation.vector;
+    steps += insertion.open_steps;
+    steps += drive_to(episode, EeTarget { position: low + Vector3::z() * insertion.lift_m, yaw_rad }, slack_steps, sink, |_| {});
+    wait(episode, insertion.settle_steps, sink);
+    steps + insertion.settle_steps
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -175,6 +175,8 @@ pub struct World {
     ee_yaw: f32,
     target: EeTarget,
     steps: u64,
+    /// The grip has opened ([`World::release_held`]): the held object is a free body.
+    released: bool,
 }
 
 const GROUP_TABLE: Group = Group::GROUP_1;
@@ -454,6 +456,7 @@ impl World {
             ee_yaw: ee_start.yaw_rad,
             target: ee_start,
             steps: 0,
+            released: false,
         }
     }
 
@@ -542,7 +545,9 @@ impl World {
             &(),
             &(),
         );
-        self.slip();
+        if !self.released {
+            self.slip();
+        }
         self.steps += 1;
     }
 
@@ -618,12 +623,44 @@ impl World {
     }
 
     /// The force the grip spring exerts on the rod, in the end-effector frame (N): the linear
-    /// stiffness times the grip point's deflection (damping left out).
+    /// stiffness times the grip point's deflection (damping left out); none once the grip has
+    /// opened.
     pub fn grip_force_ee(&self) -> Vector3<f32> {
-        -self.grip_deflection().translation.vector * self.config.grip.linear_stiffness_n_m
+        match self.released {
+            true => Vector3::zeros(),
+            false => -self.grip_deflection().translation.vector * self.config.grip.linear_stiffness_n_m,
+        }
     }
 
+    /// Opens the grip (the packing script's "open the gripper"): the spring-damper that holds
+    /// the object to the end effector goes, and the object is a free dynamic body from the next
+    /// step on, falling onto whatever is below it. The end effector (kinematic, no collider) can
+    /// then move away without touching it. Opening an open grip does nothing. The bubbles are
+    /// not physical bodies here, so the object leaves the grip without being dragged.
+    pub fn release_held(&mut self) {
+        if !self.released {
+            self.joints.remove(self.grip, true);
+            if let Some(held) = self.bodies.get_mut(self.held) {
+                held.wake_up(true);
+            }
+            self.released = true;
+        }
+    }
 
+    /// Whether the grip has opened ([`World::release_held`]).
+    pub fn held_released(&self) -> bool {
+        self.released
+    }
+
+    /// A body's linear velocity (zero for a handle that is not in the world).
+    pub fn body_linear_velocity(&self, h: RigidBodyHandle) -> Vector3<f32> {
+        self.bodies.get(h).map(|b| *b.linvel()).unwrap_or_else(Vector3::zeros)
+    }
+
+    /// The held object's rigid body.
+    pub fn held_body(&self) -> RigidBodyHandle {
+        self.held
+    }
 }
 
 /// The end-effector orientation as franka_ros2 reports and takes it: the gripper's z axis points
@@ -725,6 +762,36 @@ mod tests {
         }
         let (near, far) = (square_push(BoxConfig::Box1, -0.03), square_push(BoxConfig::Box1, 0.03));
         assert!(near.1.abs() > 1.3 * far.1.abs(), "box 1 is not mirror-symmetric: {near:?} {far:?}");
+    }
+
+    #[test]
+    fn a_released_object_falls_free_and_stays_behind_when_the_end_effector_moves() {
+        // The packing object held 10 cm above the table in front of the tray: its bottom at
+        // 0.2 - 0.035 - 0.05 = 0.115 m.
+        let start = EeTarget { position: Vector3::new(0.3, 0.0, 0.2), yaw_rad: 0.0 };
+        let layout = PackingLayout { objects: Vec::new() };
+        let mut w = World::dense_packing(WorldConfig::default(), &layout, start);
+        let away = EeTarget { position: Vector3::new(0.33, 0.0, 0.2), yaw_rad: 0.0 };
+        // Held: the object follows the end effector 3 cm along x (0.6 s at 5 cm/s, then 0.4 s
+        // to settle on the spring).
+        w.command(away);
+        for _ in 0..240 {
+            w.step();
+        }
+        assert!((w.rod_pose().translation.x - 0.33).abs() < 0.002 && (w.rod_pose().translation.z - 0.165).abs() < 0.005, "{:?}", w.rod_pose().translation);
+        assert!(!w.held_released());
+        // Let go: it drops 11.5 cm onto the table (0.15 s in free fall) and stands there while
+        // the end effector goes back; the grip pulls on nothing.
+        w.release_held();
+        w.release_held();
+        w.command(start);
+        for _ in 0..240 {
+            w.step();
+        }
+        let at = w.rod_pose().translation.vector;
+        assert!(w.held_released() && (at - Vector3::new(0.33, 0.0, 0.05)).norm() < 0.003, "{at:?}");
+        assert!((w.ee_pose().translation.vector - start.position).norm() < 1e-3);
+        assert_eq!(w.grip_force_ee(), Vector3::zeros());
     }
 
     #[test]

@@ -36,16 +36,7 @@ impl Fixture {
             })
             .collect();
         let physics = (0..32).map(|i| ((i as f32) * 0.37).sin() * 0.1).collect();
-        Fixture {
-            stamp_sec: 1_734_000_123,
-            stamp_nanosec: 456_789_000,
-            frame_id: "panda_link0".into(),
-            points,
-            step: 17,
-            num_objects: 2,
-            physics_dim: 16,
-            physics,
-        }
+        Fixture { stamp_sec: 1_734_000_123, stamp_nanosec: 456_789_000, frame_id: "panda_link0".into(), points, step: 17, num_objects: 2, physics_dim: 16, physics }
     }
 
     pub fn header(&self) -> Header {
@@ -68,14 +59,7 @@ impl Fixture {
     }
 
     pub fn estimate(&self) -> StateEstimate {
-        StateEstimate {
-            header: self.header(),
-            step: self.step,
-            particles: self.particles(),
-            num_objects: self.num_objects,
-            physics_dim: self.physics_dim,
-            physics: self.physics.clone(),
-        }
+        StateEstimate { header: self.header(), step: self.step, particles: self.particles(), num_objects: self.num_objects, physics_dim: self.physics_dim, physics: self.physics.clone() }
     }
 
     /// Checks a received cloud against the fixture, column by column.
@@ -178,4 +162,41 @@ pub fn sample_messages_yaml() -> Vec<(&'static str, &'static str, &'static str)>
         ("/robopack/goal", "robopack_msgs/msg/Goal", "{task: 1, region_min: {x: 0.4, y: -0.1}, region_max: {x: 0.6, y: 0.1, z: 0.1}}"),
         ("/robopack/plan", "robopack_msgs/msg/ActionPlan", "{estimate_step: 4, steps: [{displacement_m: {x: 0.006}}, {displacement_m: {y: 0.006}, yaw_change_rad: -0.02}], steps_to_execute: 1, predicted_cost: 0.0125}"),
     ]
+}
+
+/// A child process whose stderr a thread collects: `ready` receives once a line contains the
+/// `ready_line` given at the start, and [`LoggedChild::stop`] returns the whole log.
+pub struct LoggedChild {
+    pub child: Child,
+    pub ready: std::sync::mpsc::Receiver<()>,
+    log: Option<std::thread::JoinHandle<String>>,
+}
+
+impl LoggedChild {
+    /// Starts `command` (made with [`command`], stderr piped).
+    pub fn spawn(command: &mut Command, ready_line: &'static str) -> LoggedChild {
+        use std::io::{BufRead, BufReader};
+        let mut child = command.spawn().unwrap_or_else(|e| panic!("starting {command:?}: {e}"));
+        let stderr = child.stderr.take().expect("stderr is piped");
+        let (tx, ready) = std::sync::mpsc::channel();
+        let log = std::thread::spawn(move || {
+            let mut all = String::new();
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if line.contains(ready_line) {
+                    let _ = tx.send(());
+                }
+                all.push_str(&line);
+                all.push('\n');
+            }
+            all
+        });
+        LoggedChild { child, ready, log: Some(log) }
+    }
+
+    /// Kills the process and returns its log.
+    pub fn stop(mut self) -> String {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.log.take().and_then(|l| l.join().ok()).unwrap_or_default()
+    }
 }

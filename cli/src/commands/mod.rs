@@ -3,6 +3,7 @@
 
 pub mod bag;
 pub mod eval;
+pub mod goal;
 pub mod progress;
 pub mod sim;
 pub mod topic;
@@ -32,6 +33,8 @@ pub enum Command {
         #[command(subcommand)]
         command: bag::BagCommand,
     },
+    /// Publish a latched goal for mppi_planner (box pose, or the region to free).
+    Goal(goal::GoalArgs),
     /// Collect interaction data in the simulated world: one bag per episode.
     Collect(sim::CollectCommand),
     /// Train the tactile autoencoder on recorded bubble frames.
@@ -96,6 +99,7 @@ pub async fn run(command: Command, matches: Option<&ArgMatches>, ros: RosArgs) -
         Command::Topic { command: topic::TopicCommand::List { show_types, wait_s } } => topic::list(show_types, wait_s, &ros).await,
         Command::Launch { file } => launch::run(launch::LaunchFile::load(&file)?, node_runtime::shutdown_signal()).await,
         Command::Bag { command } => bag::run(command, &ros).await,
+        Command::Goal(a) => goal::run(a, &ros).await,
         Command::Collect(a) => sim::collect(a),
         Command::TrainTactile(a) => train_tactile::run(a),
         Command::Train(a) => match matches {

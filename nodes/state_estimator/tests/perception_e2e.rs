@@ -5,16 +5,13 @@
 //! The tactile frames travel best effort, so a few may be lost on loopback and the steps that
 //! would pair with them are skipped (the node counts them); most must come through.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::Child;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use msgs::robopack_msgs::StateEstimate;
 use msgs::topics;
 use node_runtime::{RosArgs, RosNode};
-use robopack_tests::{command, wait_with_deadline};
+use robopack_tests::{command, wait_with_deadline, LoggedChild};
 
 const NODE: &str = env!("CARGO_BIN_EXE_state_estimator");
 const DOMAIN: u16 = 65;
@@ -30,24 +27,9 @@ fn binary(name: &str) -> PathBuf {
     p
 }
 
-/// Starts `program` in the workspace root; its stderr lines go to a thread that signals `ready`
-/// when one contains `ready_line`, and returns the whole log when the process ends.
-fn start(program: PathBuf, args: &[&str], ready_line: &'static str) -> (Child, mpsc::Receiver<()>, std::thread::JoinHandle<String>) {
-    let mut child = command(&program, DOMAIN).current_dir(root()).args(args).spawn().unwrap_or_else(|e| panic!("starting {}: {e}", program.display()));
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    let log = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if line.contains(ready_line) {
-                let _ = tx.send(());
-            }
-            all.push_str(&line);
-            all.push('\n');
-        }
-        all
-    });
-    (child, rx, log)
+/// A node of the graph, started in the workspace root.
+fn start(program: PathBuf, args: &[&str], ready_line: &'static str) -> LoggedChild {
+    LoggedChild::spawn(command(program, DOMAIN).current_dir(root()).args(args), ready_line)
 }
 
 fn played_topics() -> Vec<String> {
@@ -74,7 +56,7 @@ fn a_played_bag_through_the_perception_nodes_gives_estimates_a_subscriber_decode
             "estimating object states",
         ),
     ];
-    let up = nodes.iter().all(|(_, ready, _)| ready.recv_timeout(Duration::from_secs(90)).is_ok());
+    let up = nodes.iter().all(|n| n.ready.recv_timeout(Duration::from_secs(90)).is_ok());
 
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let received: Vec<StateEstimate> = runtime.block_on(async {
@@ -105,12 +87,7 @@ fn a_played_bag_through_the_perception_nodes_gives_estimates_a_subscriber_decode
         assert!(out.status.success() || !got.is_empty(), "bag play failed: {}", String::from_utf8_lossy(&out.stderr));
         got
     });
-    let mut logs = Vec::new();
-    for (mut child, _, log) in nodes {
-        let _ = child.kill();
-        let _ = child.wait();
-        logs.push(log.join().unwrap_or_default());
-    }
+    let logs: Vec<String> = nodes.into_iter().map(LoggedChild::stop).collect();
     let estimator_log = &logs[2];
     assert!(up, "the nodes did not all start:\n{}", logs.join("\n----\n"));
 
