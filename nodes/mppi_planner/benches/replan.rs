@@ -10,7 +10,7 @@
 //! Prints the CPU, each run, the median and the ratio against the authors'.
 //!
 //! `cargo bench -p mppi_planner --bench replan [-- --task box_pushing|dense_packing --runs N
-//! --samples B --threads T --picture PNG]`; `--picture` (box pushing) draws the last plan from
+//! --samples B --threads T --chunk C --picture PNG]`; `--picture` (box pushing) draws the last plan from
 //! above: the box now, the goal, the predicted box after the push and the push's path.
 
 use std::path::Path;
@@ -80,6 +80,7 @@ fn main() {
     };
     params.samples = arg("--samples", params.samples);
     params.threads = threads as i32;
+    params.rollout_chunk = arg("--chunk", params.rollout_chunk);
     let stem = Path::new("model/checkpoints/dynamics").join(name);
     let (model, meta) = checkpoint::load(&stem, Device::Cpu).expect("the committed checkpoint");
     let (estimator, _) = checkpoint::load(&stem, Device::Cpu).expect("the committed checkpoint");
@@ -126,10 +127,11 @@ fn main() {
         }
     };
     println!(
-        "{name} replan: {} samples x horizon {} x {} iterations, {threads} libtorch threads, on {}",
+        "{name} replan: {} samples x horizon {} x {} iterations, chunks of {}, {threads} libtorch threads, on {}",
         params.samples,
         params.horizon,
         params.iterations,
+        params.rollout_chunk,
         cpu_name()
     );
     let mut times = Vec::new();

@@ -29,6 +29,6 @@ mppi_planner:
     # After a push, plan from the estimate re-observed this long after its last step.
     observe_after_s: 0.5
     pose_tolerance_s: 0.05
-    rollout_chunk: 50
+    rollout_chunk: 10
     base_frame: panda_link0
     status_period_s: 10.0

@@ -78,7 +78,8 @@ pub struct MppiPlannerConfig {
     /// A tactile frame and the end-effector pose nearest it pair when this close (they give
     /// the bubble particles in the gripper's frame).
     pub pose_tolerance_s: f64,
-    /// Paths per rollout chunk (memory against speed; the result is the same).
+    /// Paths per rollout chunk: the same result; small chunks keep the per-edge activations in
+    /// cache (box pushing on a 2-core AVX2 CPU: 18-19 s a replan at 10, 29-35 s at 50).
     pub rollout_chunk: usize,
     /// The robot base frame: plans are published in it; goals and estimates in another frame
     /// are rejected.
@@ -115,7 +116,7 @@ impl Default for MppiPlannerConfig {
             max_estimate_age_s: 5.0,
             observe_after_s: 0.5,
             pose_tolerance_s: 0.05,
-            rollout_chunk: 50,
+            rollout_chunk: 10,
             base_frame: "panda_link0".into(),
             status_period_s: 10.0,
         }
