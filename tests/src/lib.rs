@@ -200,3 +200,11 @@ impl LoggedChild {
         self.log.take().and_then(|l| l.join().ok()).unwrap_or_default()
     }
 }
+
+/// The workspace binary `name` beside `exe` (a crate's `CARGO_BIN_EXE_*`: `target/<profile>/`),
+/// built by `cargo build --workspace --bins` (launch_scripts/test.sh does).
+pub fn sibling_binary(exe: &str, name: &str) -> PathBuf {
+    let p = Path::new(exe).with_file_name(name);
+    assert!(p.exists(), "{} is missing: build it first (`cargo build --workspace --bins`; launch_scripts/test.sh does)", p.display());
+    p
+}

@@ -8,7 +8,7 @@
 //! The binaries must be built first (`cargo build --workspace --bins`; launch_scripts/test.sh
 //! does).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use msgs::robopack_msgs::ActionPlan;
@@ -16,19 +16,17 @@ use msgs::tf2_msgs::TFMessage;
 use msgs::topics;
 use nalgebra::{Isometry3, Vector3};
 use node_runtime::{RosArgs, RosNode};
-use robopack_tests::{command, LoggedChild};
+use robopack_tests::{command, sibling_binary, workspace_root, LoggedChild};
 
 const NODE: &str = env!("CARGO_BIN_EXE_mppi_planner");
 const DOMAIN: u16 = 66;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    workspace_root()
 }
 
 fn binary(name: &str) -> PathBuf {
-    let p = Path::new(NODE).with_file_name(name);
-    assert!(p.exists(), "{} is missing: build it first (`cargo build --workspace --bins`; launch_scripts/test.sh does)", p.display());
-    p
+    sibling_binary(NODE, name)
 }
 
 /// A node of the graph, started in the workspace root.

@@ -5,26 +5,23 @@
 //! The tactile frames travel best effort, so a few may be lost on loopback and the steps that
 //! would pair with them are skipped (the node counts them); most must come through.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use msgs::robopack_msgs::StateEstimate;
 use msgs::topics;
 use node_runtime::{RosArgs, RosNode};
-use robopack_tests::{command, wait_with_deadline, LoggedChild};
+use robopack_tests::{command, sibling_binary, wait_with_deadline, workspace_root, LoggedChild};
 
 const NODE: &str = env!("CARGO_BIN_EXE_state_estimator");
 const DOMAIN: u16 = 65;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    workspace_root()
 }
 
-/// A sibling binary of this crate's (built by `cargo build --workspace --bins`).
 fn binary(name: &str) -> PathBuf {
-    let p = Path::new(NODE).with_file_name(name);
-    assert!(p.exists(), "{} is missing: build it first (`cargo build --workspace --bins`; launch_scripts/test.sh does)", p.display());
-    p
+    sibling_binary(NODE, name)
 }
 
 /// A node of the graph, started in the workspace root.
