@@ -59,6 +59,8 @@ pub async fn run(mut node: RosNode, config: MppiPlannerConfig, _args: Vec<String
     status.tick().await;
     let (mut undecodable, mut publish_failures) = (0u64, 0u64);
     let mut last_plan_s = 0.0f64;
+    // A reached goal is logged once, not at every re-observed estimate.
+    let mut reached_logged = false;
     tracing::info!(checkpoint = %config.checkpoint, task = ?core.task(), samples = config.samples, horizon = config.horizon, iterations = config.iterations,
         gamma = config.gamma, step_m = config.step_m, steps_to_execute = config.steps_to_execute, precision = ?config.precision, threads = config.threads,
         "planning pushes; waiting for a goal and an estimate");
@@ -117,6 +119,7 @@ pub async fn run(mut node: RosNode, config: MppiPlannerConfig, _args: Vec<String
         last_plan_s = started.elapsed().as_secs_f64();
         match outcome {
             Ok(out) => {
+                reached_logged = false;
                 let p = &out.plan;
                 tracing::info!(estimate_step = out.msg.estimate_step, plan_s = last_plan_s, cost = p.cost(), do_nothing_cost = p.do_nothing_cost(), "plan published: {}", p.summary());
                 for r in [plan_pub.publish(out.msg).map_err(|e| format!("{e:?}")), path_pub.publish(out.predicted_path).map_err(|e| format!("{e:?}"))] {
@@ -126,7 +129,12 @@ pub async fn run(mut node: RosNode, config: MppiPlannerConfig, _args: Vec<String
                     }
                 }
             }
-            Err(NoPlan::GoalReached { distance_m }) => tracing::info!(distance_m, "goal reached: the estimate is within 2 cm of it; no plan"),
+            Err(NoPlan::GoalReached { distance_m }) => {
+                if !reached_logged {
+                    tracing::info!(distance_m, "goal reached: the estimate is within 2 cm of it; no plan");
+                }
+                reached_logged = true;
+            }
             Err(NoPlan::NothingBetter { best_cost, do_nothing_cost }) => {
                 tracing::warn!(best_cost, do_nothing_cost, plan_s = last_plan_s, "no sampled push is predicted to beat not moving; no plan")
             }
