@@ -296,3 +296,36 @@ fn dense_packing_from_a_recorded_start_pushes_a_row_from_the_open_front_and_beat
     assert!(p.start.position[0] < sim::scene::TRAY_INNER_MIN[0], "the push starts in front of the tray: {:?}", p.start);
     assert_eq!(p.rows.len(), 3, "three columns front to back");
 }
+
+#[test]
+fn tool_paths_from_the_recorded_gripper_motion_follow_the_recorded_bubble_particles() {
+    // The planner moves the bubble particles rigidly with the gripper. Along a recorded episode,
+    // each step's recorded bubble particles, carried by the recorded gripper motion to the next
+    // step, land where the next step's were recorded, within the membrane's own motion (the
+    // particles are depth pixels of a deforming membrane).
+    let (episode, poses) = recorded();
+    let ee_at = |t: i64| {
+        let p = poses.iter().min_by_key(|p| (p.header.stamp.as_nanos() - t).abs()).unwrap();
+        let iso = nalgebra::Isometry3::<f32>::try_from(p.pose).unwrap();
+        let v = iso.translation.vector;
+        EePose { position: [v.x, v.y, v.z], yaw_rad: mppi_planner::core::yaw_of(&iso.rotation).unwrap() }
+    };
+    let (mut worst, mut total, mut moved, mut n) = (0.0f32, 0.0f32, 0.0f32, 0);
+    for w in episode.steps.windows(2) {
+        let (a, b) = (ee_at(w[0].stamp_ns), ee_at(w[1].stamp_ns));
+        let step = planner::EeStep { displacement_m: [0, 1, 2].map(|k| b.position[k] - a.position[k]), yaw_change_rad: b.yaw_rad - a.yaw_rad };
+        let paths = planner::tool_paths(&planner::tools_in_ee(&w[0].tools, &a), &[a], &[step], 1).unwrap();
+        let carried = &paths[w[0].tools.len() * 3..];
+        for (p, q) in carried.chunks_exact(3).zip(&w[1].tools) {
+            let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            worst = worst.max(d);
+            total += d;
+            n += 1;
+        }
+        moved += (0..3).map(|k| step.displacement_m[k].powi(2)).sum::<f32>().sqrt();
+    }
+    let mean = total / n as f32;
+    println!("over {} steps (the gripper moved {moved:.3} m): mean {:.2} mm, worst {:.2} mm", episode.steps.len() - 1, mean * 1e3, worst * 1e3);
+    assert!(moved > 0.05, "the episode moves the gripper ({moved} m)");
+    assert!(mean < 1e-3 && worst < 4e-3, "carried particles off by {mean} m on average, {worst} m at worst");
+}

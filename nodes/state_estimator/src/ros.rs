@@ -157,10 +157,9 @@ fn log_notice(n: &Notice) {
         Notice::Started { stamp_ns, step } => tracing::info!(stamp_s = *stamp_ns as f64 / 1e9, step, "started from a tracked frame"),
         Notice::Skipped { what, stamp_ns, reason } => {
             let why = match reason {
-                SkipReason::NoTactile { skew_ns: Some(s) } if *s > 1_000_000_000 => format!(
-                    "the nearest tactile frame is {:.1} s away: do the nodes share a clock? (in the simulated world every node needs use_sim_time:=true)",
-                    *s as f64 / 1e9
-                ),
+                SkipReason::NoTactile { skew_ns: Some(s) } if *s > 1_000_000_000 => {
+                    format!("the nearest tactile frame is {:.1} s away: do the nodes share a clock? (in the simulated world every node needs use_sim_time:=true)", *s as f64 / 1e9)
+                }
                 SkipReason::NoTactile { skew_ns: Some(s) } => format!("the nearest tactile frame is {:.1} ms away", *s as f64 / 1e6),
                 SkipReason::NoTactile { skew_ns: None } => "no tactile frame".to_string(),
                 SkipReason::PartialTactile => "the nearest tactile frame has one bubble only".to_string(),
