@@ -22,8 +22,8 @@ pub struct Push {
 }
 
 /// The default run-up of a push: the rod starts 1 cm before the box's face, so that a push
-/// phase's first contact comes a few steps in (3 cm before 2026-12-15; the first contact then
-/// came at history step 19, and 20 history steps held a step or two of contact).
+/// phase's first contact comes a few steps in (from 3 cm the first contact comes at history
+/// step 19, and 20 history steps hold only a step or two of contact).
 pub const PUSH_APPROACH_M: f32 = 0.01;
 
 impl Push {

@@ -193,6 +193,12 @@ impl LoggedChild {
         LoggedChild { child, ready, log: Some(log) }
     }
 
+    /// Starts `program` with `args` on DDS domain `domain` in the workspace root (where the
+    /// nodes' parameter files and checkpoints are named from).
+    pub fn start(program: impl AsRef<std::ffi::OsStr>, domain: u16, args: &[&str], ready_line: &'static str) -> LoggedChild {
+        LoggedChild::spawn(command(program, domain).current_dir(workspace_root()).args(args), ready_line)
+    }
+
     /// Kills the process and returns its log.
     pub fn stop(mut self) -> String {
         let _ = self.child.kill();

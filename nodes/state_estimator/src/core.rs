@@ -504,7 +504,7 @@ impl EstimatorCore {
         self.running = Some(Running { run, frame_id: tracked.frame_id, step, tools: touch.tools, last_action: None, last_step_duration_ns: None, last_motion_ns: None });
         self.stats.starts += 1;
         self.notices.push(Notice::Started { stamp_ns: tracked.stamp_ns, step });
-        Some(self.estimate(EstimateKind::Start, tracked.stamp_ns))
+        self.estimate(EstimateKind::Start, tracked.stamp_ns)
     }
 
     /// Stepping on frames: one estimator step to this frame's touch, then vision if the policy
@@ -532,7 +532,7 @@ impl EstimatorCore {
             self.stats.observations_ignored += 1;
         }
         self.stats.steps += 1;
-        Some(self.estimate(EstimateKind::Step, tracked.stamp_ns))
+        self.estimate(EstimateKind::Step, tracked.stamp_ns)
     }
 
     /// Stepping on actions: a tracked frame between steps.
@@ -550,7 +550,7 @@ impl EstimatorCore {
         }
         r.run.observe(&tracked.objects);
         self.stats.observations_taken += 1;
-        Some(self.estimate(EstimateKind::Observation, tracked.stamp_ns))
+        self.estimate(EstimateKind::Observation, tracked.stamp_ns)
     }
 
     /// One executed step. A step that directly follows the previous one starts from that step's
@@ -589,13 +589,14 @@ impl EstimatorCore {
         r.last_motion_ns = Some(end_ns);
         r.step = step;
         self.stats.steps += 1;
-        Some(self.estimate(EstimateKind::Step, end_ns))
+        self.estimate(EstimateKind::Step, end_ns)
     }
 
-    fn estimate(&self, kind: EstimateKind, stamp_ns: i64) -> Estimate {
+    /// The running estimate as published (`None` when not running).
+    fn estimate(&self, kind: EstimateKind, stamp_ns: i64) -> Option<Estimate> {
         let l = self.layout;
-        let r = self.running.as_ref().expect("an estimate is made only while running");
-        Estimate {
+        let r = self.running.as_ref()?;
+        Some(Estimate {
             kind,
             stamp: Time::from_nanos(stamp_ns),
             frame_id: r.frame_id.clone(),
@@ -605,7 +606,7 @@ impl EstimatorCore {
             num_objects: l.objects as u32,
             physics_dim: self.physics_dim as u32,
             physics: r.run.physics(),
-        }
+        })
     }
 
     fn error(&self, topic: &str, kind: InputErrorKind, reason: String) -> InputError {

@@ -26,7 +26,7 @@ fn binary(name: &str) -> PathBuf {
 
 /// A node of the graph, started in the workspace root.
 fn start(program: PathBuf, args: &[&str], ready_line: &'static str) -> LoggedChild {
-    LoggedChild::spawn(command(program, DOMAIN).current_dir(root()).args(args), ready_line)
+    LoggedChild::start(program, DOMAIN, args, ready_line)
 }
 
 fn played_topics() -> Vec<String> {
