@@ -9,6 +9,7 @@ use std::error::Error;
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -118,6 +119,32 @@ fn chart_builder<'a, 'b>(
     builder
 }
 
+/// The mesh every plot draws: axis names, tick labels (`tick_text`), 6 x labels and `y_labels`
+/// y labels (the axis's own choice where `None`: the log axis labels its decades), a light grid.
+fn draw_mesh<'a, DB, X, Y>(chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>, names: [&str; 2], y_labels: Option<usize>) -> DrawResult
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(names[0])
+        .y_desc(names[1])
+        .label_style((FONT, TICK_PX))
+        .axis_desc_style((FONT, LABEL_PX))
+        .x_labels(6)
+        .x_label_formatter(&|v| tick_text(*v))
+        .y_label_formatter(&|v| tick_text(*v))
+        .light_line_style(WHITE)
+        .bold_line_style(GRID);
+    if let Some(n) = y_labels {
+        mesh.y_labels(n);
+    }
+    mesh.draw()?;
+    Ok(())
+}
+
 /// Curves and legend on a chart whose mesh is drawn; `to_y` maps a value onto the y axis.
 fn draw_curves<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
@@ -204,18 +231,7 @@ pub fn log_plot_png(
             x0..x1,
             (y_min * (1.0 - 1e-9)..y_max * (1.0 + 1e-9)).log_scale(),
         )?;
-        chart
-            .configure_mesh()
-            .x_desc(axes.x_label)
-            .y_desc(axes.y_label)
-            .label_style((FONT, TICK_PX))
-            .axis_desc_style((FONT, LABEL_PX))
-            .x_labels(6)
-            .x_label_formatter(&|v| tick_text(*v))
-            .y_label_formatter(&|v| tick_text(*v))
-            .light_line_style(WHITE)
-            .bold_line_style(GRID)
-            .draw()?;
+        draw_mesh(&mut chart, [axes.x_label, axes.y_label], None)?;
         draw_curves(&mut chart, axes, series, on_axis)?;
         draw_legend(&mut chart)
     })
@@ -238,19 +254,7 @@ pub fn line_plot_png(
     render(path, width, height, |root| {
         root.fill(&WHITE)?;
         let mut chart = chart_builder(root, axes).build_cartesian_2d(x0..x1, lo..hi)?;
-        chart
-            .configure_mesh()
-            .x_desc(axes.x_label)
-            .y_desc(axes.y_label)
-            .label_style((FONT, TICK_PX))
-            .axis_desc_style((FONT, LABEL_PX))
-            .x_labels(6)
-            .y_labels(6)
-            .x_label_formatter(&|v| tick_text(*v))
-            .y_label_formatter(&|v| tick_text(*v))
-            .light_line_style(WHITE)
-            .bold_line_style(GRID)
-            .draw()?;
+        draw_mesh(&mut chart, [axes.x_label, axes.y_label], Some(6))?;
         if let Some((label, r)) = reference {
             chart
                 .draw_series(DashedLineSeries::new(
@@ -318,19 +322,7 @@ pub fn scatter_png(
             .x_label_area_size(42)
             .y_label_area_size(52)
             .build_cartesian_2d(range(0), range(1))?;
-        chart
-            .configure_mesh()
-            .x_desc(axis_names[0])
-            .y_desc(axis_names[1])
-            .label_style((FONT, TICK_PX))
-            .axis_desc_style((FONT, LABEL_PX))
-            .x_labels(6)
-            .y_labels(6)
-            .x_label_formatter(&|v| tick_text(*v))
-            .y_label_formatter(&|v| tick_text(*v))
-            .light_line_style(WHITE)
-            .bold_line_style(GRID)
-            .draw()?;
+        draw_mesh(&mut chart, axis_names, Some(6))?;
         for class in drawn {
             let c = colour(class);
             let dots = points
