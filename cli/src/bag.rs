@@ -1,4 +1,4 @@
-//! `robopack bag info | record | play`, with ros2 bag's conventions. The bag format lives in the
+//! `robopack bag info | reindex | record | play`, with ros2 bag's conventions. The bag format lives in the
 //! `rosbag2` crate; this module only moves messages between DDS and it.
 
 use std::collections::BTreeMap;
@@ -23,10 +23,35 @@ fn bag_err(e: rosbag2::BagError) -> CliError {
     CliError::Usage(e.to_string())
 }
 
-/// `robopack bag info BAG`.
-pub fn info(path: &Path) -> Result<(), CliError> {
-    let info = Bag::open(path).and_then(|b| b.info()).map_err(bag_err)?;
-    print!("{}", info.report());
+/// `robopack bag info BAG [--verify]`. With `--verify` an unreadable summary is printed as an
+/// error and the chunk-by-chunk check still runs.
+pub fn info(path: &Path, verify: bool) -> Result<(), CliError> {
+    let bag = Bag::open(path).map_err(bag_err)?;
+    if !verify {
+        print!("{}", bag.info().map_err(bag_err)?.report());
+        return Ok(());
+    }
+    match bag.info() {
+        Ok(info) => print!("{}", info.report()),
+        Err(e) => println!("Summary:           unreadable: {e}"),
+    }
+    let checks = bag.verify().map_err(bag_err)?;
+    println!("Verify:");
+    for c in &checks {
+        print!("{}", c.report());
+    }
+    let damaged = checks.iter().filter(|c| !c.is_intact()).count();
+    if damaged > 0 {
+        return Err(CliError::Runtime(anyhow!("{damaged} of {} files damaged; `robopack bag reindex {}` rebuilds what is readable", checks.len(), path.display())));
+    }
+    Ok(())
+}
+
+/// `robopack bag reindex BAG`.
+pub fn reindex(path: &Path) -> Result<(), CliError> {
+    let r = rosbag2::reindex(path).map_err(bag_err)?;
+    print!("{}", r.report());
+    print!("{}", r.info.report());
     Ok(())
 }
 
@@ -86,6 +111,13 @@ pub struct RecordArgs {
     pub compress: bool,
 }
 
+/// How often the recorder closes its chunk and writes it out: a recorder killed without a
+/// chance to finish (SIGKILL, a crash) loses at most this much plus the time a write takes, and
+/// `bag reindex` recovers the rest. Half a second keeps the loss under the one second promised
+/// while the chunks stay large enough to compress (about 200 KB for the simulated world's
+/// topics). The writes are not `fsync`ed: a power cut can lose what the kernel still holds.
+const FLUSH_EVERY: Duration = Duration::from_millis(500);
+
 /// `robopack bag record`: subscribes to the named topics (or every topic discovered, with
 /// `--all`) as they appear, writes until `stop` or the duration ends, then finishes the bag.
 pub async fn record(mut node: RosNode, args: RecordArgs, stop: impl std::future::Future<Output = ()>) -> Result<(), CliError> {
@@ -96,6 +128,8 @@ pub async fn record(mut node: RosNode, args: RecordArgs, stop: impl std::future:
     let wanted: Vec<String> = args.topics.iter().map(|t| node.names().resolve(t).map_err(|e| CliError::Usage(e.to_string()))).collect::<Result<_, _>>()?;
     let deadline = args.duration.map(|d| tokio::time::Instant::now() + d);
     let mut discover = tokio::time::interval(Duration::from_millis(250));
+    let mut flush = tokio::time::interval(FLUSH_EVERY);
+    flush.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(stop);
     eprintln!("[record] writing {}", args.output.display());
     loop {
@@ -121,6 +155,7 @@ pub async fn record(mut node: RosNode, args: RecordArgs, stop: impl std::future:
                     subscribed.insert(t.name, t.type_name);
                 }
             }
+            _ = flush.tick() => writer.flush().map_err(bag_err)?,
             Some(m) = rx.recv() => writer.write_raw(&m.topic, m.log_time_ns, &m.payload).map_err(bag_err)?,
         }
     }

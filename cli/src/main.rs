@@ -2,7 +2,7 @@
 //!
 //! - `robopack topic list [-t]`, `echo TOPIC`, `pub TOPIC TYPE 'YAML'`, `interfaces list | show`;
 //! - `robopack launch FILE`: start a launch description's processes and stop them together;
-//! - `robopack bag info | record | play`: rosbag2-compatible bags;
+//! - `robopack bag info | reindex | record | play`: rosbag2-compatible bags;
 //! - `robopack track BAG -o OUT`: the point_tracker's core over a bag, particles added;
 //! - `robopack collect`, `sim snapshot | push-response`: the simulated world's tools;
 //! - `robopack train-tactile`, `train`, `eval-dynamics`, `eval-latents`: the learned models.

@@ -9,14 +9,28 @@
 //! versions and integer QoS forms included). Record and play live in the CLI and only move bytes
 //! between DDS and these two types.
 //!
-//! Left out: bag splitting, per-file compression (`compression_mode: file`), and sqlite3 storage.
+//! Crash safety: the recorder closes a chunk at least once a second ([`BagWriter::flush`]), so
+//! a killed recorder leaves complete chunks on disk. [`Bag::verify`] reads every chunk and
+//! names the damaged ones by offset; [`reindex`] (`ros2 bag reindex`) rebuilds the summary and
+//! `metadata.yaml` from what is readable.
+//!
+//! Readers parse the records that hold strings and maps themselves (`records`), with every
+//! length checked before anything is allocated, and use `mcap` for chunk decompression and CRCs.
+//!
+//! Left out: bag splitting, per-file compression (`compression_mode: file`), sqlite3 storage,
+//! and checking the summary section's CRC.
 
 pub mod metadata;
 mod reader;
+mod records;
+mod reindex;
+mod scan;
 mod writer;
 
 pub use metadata::{BagInfo, TopicInfo};
 pub use reader::{Bag, RawMessage};
+pub use reindex::{reindex, FileReindex, ReindexReport};
+pub use scan::{Damage, FileCheck};
 pub use writer::{BagWriter, WriterOptions};
 
 /// Errors of the bag library.

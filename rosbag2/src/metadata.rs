@@ -70,7 +70,65 @@ pub struct MetadataFile {
     pub rosbag2_bagfile_information: BagMetadata,
 }
 
+/// One MCAP file's part of `metadata.yaml`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct FileSummary {
+    pub file_name: String,
+    pub topics: Vec<TopicInfo>,
+    pub message_count: u64,
+    /// First and last message log times (both 0 without messages).
+    pub start_ns: u64,
+    pub end_ns: u64,
+}
+
 impl MetadataFile {
+    /// The metadata of a bag made of `files`, in order, as Jazzy writes it; a topic in several
+    /// files is listed once with its counts added.
+    pub(crate) fn describe(files: &[FileSummary]) -> MetadataFile {
+        let with_messages = files.iter().filter(|f| f.message_count > 0);
+        let start = with_messages.clone().map(|f| f.start_ns).min().unwrap_or(0);
+        let end = with_messages.map(|f| f.end_ns).max().unwrap_or(0);
+        let mut topics: BTreeMap<String, TopicWithCount> = BTreeMap::new();
+        for t in files.iter().flat_map(|f| &f.topics) {
+            let entry = topics.entry(t.name.clone()).or_insert_with(|| TopicWithCount {
+                topic_metadata: TopicMetadata {
+                    name: t.name.clone(),
+                    type_name: t.type_name.clone(),
+                    serialization_format: t.serialization_format.clone(),
+                    offered_qos_profiles: t.offered_qos_profiles.clone(),
+                    type_description_hash: t.type_hash.clone(),
+                },
+                message_count: 0,
+            });
+            entry.message_count += t.message_count;
+        }
+        let file_infos = files
+            .iter()
+            .map(|f| FileInfo {
+                path: f.file_name.clone(),
+                starting_time: Stamp { nanoseconds_since_epoch: f.start_ns },
+                duration: Nanoseconds { nanoseconds: f.end_ns.saturating_sub(f.start_ns) },
+                message_count: f.message_count,
+            })
+            .collect();
+        MetadataFile {
+            rosbag2_bagfile_information: BagMetadata {
+                version: METADATA_VERSION,
+                storage_identifier: "mcap".into(),
+                duration: Nanoseconds { nanoseconds: end.saturating_sub(start) },
+                starting_time: Stamp { nanoseconds_since_epoch: start },
+                message_count: files.iter().map(|f| f.message_count).sum(),
+                topics_with_message_count: topics.into_values().collect(),
+                compression_format: String::new(),
+                compression_mode: String::new(),
+                relative_file_paths: files.iter().map(|f| f.file_name.clone()).collect(),
+                files: file_infos,
+                custom_data: None,
+                ros_distro: "jazzy".into(),
+            },
+        }
+    }
+
     pub fn to_yaml(&self) -> String {
         serde_yaml::to_string(self).unwrap_or_default()
     }

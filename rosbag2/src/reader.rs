@@ -5,10 +5,12 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use mcap::read::{MessageStream, Summary};
+use mcap::records::MessageHeader;
 
 use crate::metadata::MetadataFile;
-use crate::{BagError, BagInfo, TopicInfo};
+use crate::records;
+use crate::scan::ScannedChannel;
+use crate::{BagError, BagInfo, FileCheck, TopicInfo};
 
 /// One message as stored: the CDR payload with its encapsulation header.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -76,24 +78,22 @@ impl Bag {
         for f in &self.files {
             let buf = Self::read_file(f)?;
             size += buf.len() as u64;
-            let mcap_err = |e: mcap::McapError| BagError::Mcap { path: f.display().to_string(), reason: e.to_string() };
-            let summary = Summary::read(&buf).map_err(mcap_err)?;
-            let mut add_channel = |ch: &mcap::Channel, n: u64| {
-                let t = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
-                    name: ch.topic.clone(),
-                    type_name: ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
-                    serialization_format: ch.message_encoding.clone(),
-                    message_count: 0,
-                    offered_qos_profiles: ch.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
-                    type_hash: ch.metadata.get("topic_type_hash").cloned().unwrap_or_default(),
-                });
-                t.message_count += n;
-            };
+            // An interrupted recording ends without a footer; say how to recover it.
+            let summary = records::summary(&buf)
+                .map_err(|e| BagError::Mcap { path: f.display().to_string(), reason: format!("{e} (no readable summary: an interrupted recording? `robopack bag reindex` rebuilds it)") })?;
             match summary {
-                Some(s) if s.stats.is_some() => {
-                    let stats = s.stats.as_ref().expect("checked above");
-                    for (id, ch) in &s.channels {
-                        add_channel(ch, stats.channel_message_counts.get(id).copied().unwrap_or(0));
+                Some(s) if s.statistics.is_some() => {
+                    let stats = s.statistics.as_ref().expect("checked above");
+                    for ch in s.channels.values() {
+                        let t = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
+                            name: ch.topic.clone(),
+                            type_name: s.type_name(ch),
+                            serialization_format: ch.message_encoding.clone(),
+                            message_count: 0,
+                            offered_qos_profiles: ch.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                            type_hash: ch.metadata.get("topic_type_hash").cloned().unwrap_or_default(),
+                        });
+                        t.message_count += stats.channel_message_counts.get(&ch.id).copied().unwrap_or(0);
                     }
                     if stats.message_count > 0 {
                         start = start.min(stats.message_start_time);
@@ -102,14 +102,16 @@ impl Bag {
                     count += stats.message_count;
                 }
                 _ => {
-                    // No summary (an interrupted recording): count by scanning.
-                    for m in MessageStream::new(&buf).map_err(mcap_err)? {
-                        let m = m.map_err(mcap_err)?;
-                        add_channel(&m.channel, 1);
-                        start = start.min(m.log_time);
-                        end = end.max(m.log_time);
-                        count += 1;
+                    // A complete file without a summary: count by reading every chunk.
+                    let check = Self::read_whole(f, &buf, &mut |_, _, _| {})?;
+                    for t in check.topics {
+                        topics.entry(t.name.clone()).and_modify(|e| e.message_count += t.message_count).or_insert(t);
                     }
+                    if check.messages > 0 {
+                        start = start.min(check.start_ns);
+                        end = end.max(check.end_ns);
+                    }
+                    count += check.messages;
                 }
             }
         }
@@ -148,24 +150,68 @@ impl Bag {
         let mut out = Vec::new();
         for f in &self.files {
             let buf = Self::read_file(f)?;
-            let mcap_err = |e: mcap::McapError| BagError::Mcap { path: f.display().to_string(), reason: e.to_string() };
-            for m in MessageStream::new(&buf).map_err(mcap_err)? {
-                let m = m.map_err(mcap_err)?;
+            Self::read_whole(f, &buf, &mut |channel, header, data| {
                 out.push(RawMessage {
-                    topic: m.channel.topic.clone(),
-                    type_name: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
-                    log_time_ns: m.log_time,
-                    publish_time_ns: m.publish_time,
-                    data: m.data.into_owned(),
+                    topic: channel.topic.clone(),
+                    type_name: channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
+                    data: data.to_vec(),
                 });
-            }
+            })?;
         }
         out.sort_by_key(|m| m.log_time_ns);
         Ok(out)
     }
 
+    /// Reads every message of the file `path` (its bytes `buf`) in file order, chunk by chunk
+    /// with bounded memory (`scan`); any damage is an error naming where it is.
+    fn read_whole(path: &Path, buf: &[u8], each: &mut dyn FnMut(&ScannedChannel, &MessageHeader, &[u8])) -> Result<FileCheck, BagError> {
+        let check = crate::scan::scan(path, buf, each)?;
+        let damage = check.corrupt.first().or(check.unreadable_tail.as_ref());
+        let reason = match damage {
+            Some(d) => format!("damaged at offset {}: {}", d.offset, d.reason),
+            None if check.messages_without_channel > 0 => format!("{} messages on channels whose definition is lost", check.messages_without_channel),
+            None => return Ok(check),
+        };
+        Err(BagError::Mcap { path: path.display().to_string(), reason: format!("{reason} (`robopack bag info --verify` lists the damage; `robopack bag reindex` recovers the rest)") })
+    }
+
+    /// Reads every chunk of every file (decompressed, CRC checked) without trusting the
+    /// summary, and reports what is damaged, by offset.
+    pub fn verify(&self) -> Result<Vec<FileCheck>, BagError> {
+        self.files.iter().map(|f| crate::scan::scan(f, &Self::read_file(f)?, &mut |_, _, _| {})).collect()
+    }
+
     /// The bag's path as opened.
     pub fn path(&self) -> &Path {
         &self.root
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{BagWriter, WriterOptions};
+    use msgs::qos;
+    use msgs::std_msgs::String as RosString;
+
+    #[test]
+    fn a_summary_string_longer_than_the_file_is_an_error_not_an_allocation() {
+        // The summary repeats the channel: its topic's u32 length (just before "/chatter", last
+        // occurrence) set to 0xF000_0000. mcap's own parser allocated that (found by fuzzing).
+        let d = std::env::temp_dir().join(format!("rosbag2_reader_summary_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let mut w = BagWriter::create(&d, WriterOptions::default()).unwrap();
+        w.write("/chatter", &qos::RELIABLE, 5, &RosString { data: "hi".into() }).unwrap();
+        w.finish().unwrap();
+        let file = d.join(format!("{}_0.mcap", d.file_name().unwrap().to_string_lossy()));
+        let mut buf = std::fs::read(&file).unwrap();
+        let at = buf.windows(8).rposition(|w| w == b"/chatter").unwrap();
+        buf[at - 4..at].copy_from_slice(&0xF000_0000u32.to_le_bytes());
+        std::fs::write(&file, &buf).unwrap();
+        let e = Bag::open(&file).unwrap().info().unwrap_err().to_string();
+        assert!(e.contains("topic: 4026531840 bytes declared"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -9,7 +9,7 @@ use mcap::records::{MessageHeader, Metadata};
 use msgs::qos::Qos;
 use msgs::{cdr, registry, RosMessage};
 
-use crate::metadata::{BagMetadata, FileInfo, MetadataFile, Nanoseconds, Stamp, TopicMetadata, TopicWithCount, METADATA_VERSION};
+use crate::metadata::{FileSummary, MetadataFile};
 use crate::{BagError, BagInfo, TopicInfo};
 
 /// How to write: chunk compression (zstd, as rosbag2's default MCAP preset) and chunk size.
@@ -25,6 +25,13 @@ impl Default for WriterOptions {
     }
 }
 
+/// A schema as MCAP stores it: the type name, its encoding (`ros2msg`) and the definition.
+pub(crate) struct SchemaData<'a> {
+    pub name: &'a str,
+    pub encoding: &'a str,
+    pub data: &'a [u8],
+}
+
 struct TopicState {
     channel: u16,
     info: TopicInfo,
@@ -32,11 +39,17 @@ struct TopicState {
 }
 
 /// Writes one bag directory. Topics are declared before their messages; `finish` writes the
-/// summary, the `rosbag2` metadata record and `metadata.yaml`. Dropping without `finish` leaves
-/// an MCAP file without a summary, which readers (ours included) still read by scanning.
+/// summary, the `rosbag2` metadata record and `metadata.yaml`.
+///
+/// Messages go into chunks of `chunk_size_bytes`; [`BagWriter::flush`] closes the open chunk
+/// early and hands it to the operating system. What is on disk then stays readable if the
+/// process dies: `crate::reindex` rebuilds the summary and `metadata.yaml` from the complete
+/// chunks. Dropping without `finish` writes the MCAP summary but no `metadata.yaml`.
 pub struct BagWriter {
     dir: PathBuf,
+    /// The name `metadata.yaml` lists; the bytes may go to another path first (`reindex`).
     file_name: String,
+    mcap_path: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     topics: BTreeMap<String, TopicState>,
     bounds: Option<(u64, u64)>,
@@ -57,7 +70,13 @@ impl BagWriter {
         let stem = dir.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "bag".into());
         let file_name = format!("{stem}_0.mcap");
         let path = dir.join(&file_name);
-        let file = File::create(&path).map_err(io_err(&path))?;
+        BagWriter::create_file(dir, file_name, &path, options)
+    }
+
+    /// Writes the MCAP bytes of `dir`'s file `file_name` to `path` (which may be a temporary
+    /// name the caller renames afterwards).
+    pub(crate) fn create_file(dir: &Path, file_name: String, path: &Path, options: WriterOptions) -> Result<BagWriter, BagError> {
+        let file = File::create(path).map_err(io_err(path))?;
         let mcap_err = |e: mcap::McapError| BagError::Mcap { path: path.display().to_string(), reason: e.to_string() };
         let mcap = mcap::WriteOptions::new()
             .profile("ros2")
@@ -66,11 +85,11 @@ impl BagWriter {
             .chunk_size(Some(options.chunk_size_bytes))
             .create(BufWriter::new(file))
             .map_err(mcap_err)?;
-        Ok(BagWriter { dir: dir.to_path_buf(), file_name, mcap, topics: BTreeMap::new(), bounds: None, count: 0 })
+        Ok(BagWriter { dir: dir.to_path_buf(), file_name, mcap_path: path.to_path_buf(), mcap, topics: BTreeMap::new(), bounds: None, count: 0 })
     }
 
     fn mcap_err(&self, e: mcap::McapError) -> BagError {
-        BagError::Mcap { path: self.dir.join(&self.file_name).display().to_string(), reason: e.to_string() }
+        BagError::Mcap { path: self.mcap_path.display().to_string(), reason: e.to_string() }
     }
 
     /// Declares a topic of a registered type with the QoS its publisher offers. Declaring the
@@ -85,33 +104,51 @@ impl BagWriter {
         }
         let definition = registry::full_definition(&type_name)?;
         let type_hash = registry::type_hash(&type_name)?;
-        let schema = self.mcap.add_schema(&type_name, "ros2msg", definition.as_bytes()).map_err(|e| self.mcap_err(e))?;
         let offered = qos.to_rosbag2_yaml();
-        let metadata = BTreeMap::from([
-            ("offered_qos_profiles".to_string(), offered.clone()),
-            ("topic_type_hash".to_string(), type_hash.clone()),
-        ]);
-        let channel = self.mcap.add_channel(schema, topic, "cdr", &metadata).map_err(|e| self.mcap_err(e))?;
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), offered), ("topic_type_hash".to_string(), type_hash)]);
+        let schema = SchemaData { name: &type_name, encoding: "ros2msg", data: definition.as_bytes() };
+        self.declare_channel(topic, Some(schema), "cdr", &metadata)
+    }
+
+    /// Declares a topic with the schema and channel metadata as stored in another MCAP file
+    /// (`reindex` copies them unchanged, types this build does not know included).
+    pub(crate) fn declare_channel(&mut self, topic: &str, schema: Option<SchemaData>, message_encoding: &str, metadata: &BTreeMap<String, String>) -> Result<(), BagError> {
+        let schema_id = match &schema {
+            Some(s) => self.mcap.add_schema(s.name, s.encoding, s.data).map_err(|e| self.mcap_err(e))?,
+            None => 0,
+        };
+        let channel = self.mcap.add_channel(schema_id, topic, message_encoding, metadata).map_err(|e| self.mcap_err(e))?;
         let info = TopicInfo {
             name: topic.into(),
-            type_name,
-            serialization_format: "cdr".into(),
+            type_name: schema.map(|s| s.name.to_string()).unwrap_or_default(),
+            serialization_format: message_encoding.into(),
             message_count: 0,
-            offered_qos_profiles: offered,
-            type_hash,
+            offered_qos_profiles: metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+            type_hash: metadata.get("topic_type_hash").cloned().unwrap_or_default(),
         };
         self.topics.insert(topic.to_string(), TopicState { channel, info, sequence: 0 });
         Ok(())
     }
 
+    /// Whether `topic` has been declared.
+    pub(crate) fn has_topic(&self, topic: &str) -> bool {
+        self.topics.contains_key(topic)
+    }
+
     /// Writes a CDR payload (with its encapsulation header) received at `log_time_ns`.
     pub fn write_raw(&mut self, topic: &str, log_time_ns: u64, payload: &[u8]) -> Result<(), BagError> {
+        let sequence = self.topics.get(topic).map(|t| t.sequence.wrapping_add(1)).unwrap_or(0);
+        self.write_message(topic, sequence, log_time_ns, log_time_ns, payload)
+    }
+
+    /// Writes a message with its MCAP header fields as given.
+    pub(crate) fn write_message(&mut self, topic: &str, sequence: u32, log_time_ns: u64, publish_time_ns: u64, payload: &[u8]) -> Result<(), BagError> {
         let Some(t) = self.topics.get_mut(topic) else {
             return Err(BagError::Topic { topic: topic.into(), reason: "not declared with add_topic".into() });
         };
-        t.sequence += 1;
+        t.sequence = sequence;
         t.info.message_count += 1;
-        let header = MessageHeader { channel_id: t.channel, sequence: t.sequence, log_time: log_time_ns, publish_time: log_time_ns };
+        let header = MessageHeader { channel_id: t.channel, sequence, log_time: log_time_ns, publish_time: publish_time_ns };
         self.mcap.write_to_known_channel(&header, payload).map_err(|e| self.mcap_err(e))?;
         self.count += 1;
         self.bounds = Some(match self.bounds {
@@ -127,61 +164,38 @@ impl BagWriter {
         self.write_raw(topic, log_time_ns, &cdr::encode(msg)?)
     }
 
-    fn metadata(&self) -> MetadataFile {
-        let (start, end) = self.bounds.unwrap_or((0, 0));
-        let topics = self
-            .topics
-            .values()
-            .map(|t| TopicWithCount {
-                topic_metadata: TopicMetadata {
-                    name: t.info.name.clone(),
-                    type_name: t.info.type_name.clone(),
-                    serialization_format: "cdr".into(),
-                    offered_qos_profiles: t.info.offered_qos_profiles.clone(),
-                    type_description_hash: t.info.type_hash.clone(),
-                },
-                message_count: t.info.message_count,
-            })
-            .collect();
-        MetadataFile {
-            rosbag2_bagfile_information: BagMetadata {
-                version: METADATA_VERSION,
-                storage_identifier: "mcap".into(),
-                duration: Nanoseconds { nanoseconds: end - start },
-                starting_time: Stamp { nanoseconds_since_epoch: start },
-                message_count: self.count,
-                topics_with_message_count: topics,
-                compression_format: String::new(),
-                compression_mode: String::new(),
-                relative_file_paths: vec![self.file_name.clone()],
-                files: vec![FileInfo {
-                    path: self.file_name.clone(),
-                    starting_time: Stamp { nanoseconds_since_epoch: start },
-                    duration: Nanoseconds { nanoseconds: end - start },
-                    message_count: self.count,
-                }],
-                custom_data: None,
-                ros_distro: "jazzy".into(),
-            },
-        }
+    /// Closes the open chunk and writes it, with its message indexes, to the file (to the
+    /// operating system, which keeps it when the process is killed; not `fsync`ed, so a power
+    /// cut may still lose it). The recorder calls this on a timer.
+    pub fn flush(&mut self) -> Result<(), BagError> {
+        self.mcap.flush().map_err(|e| self.mcap_err(e))
+    }
+
+    /// This file's part of `metadata.yaml`.
+    pub(crate) fn summary(&self) -> FileSummary {
+        let (start_ns, end_ns) = self.bounds.unwrap_or((0, 0));
+        FileSummary { file_name: self.file_name.clone(), topics: self.topics.values().map(|t| t.info.clone()).collect(), message_count: self.count, start_ns, end_ns }
+    }
+
+    /// Writes the `rosbag2` metadata record and the summary, and closes the MCAP file; returns
+    /// this file's part of `metadata.yaml` (the caller writes that file).
+    pub(crate) fn finish_mcap(mut self) -> Result<FileSummary, BagError> {
+        let summary = self.summary();
+        let yaml = MetadataFile::describe(std::slice::from_ref(&summary)).to_yaml();
+        let record = Metadata { name: "rosbag2".into(), metadata: BTreeMap::from([("serialized_metadata".to_string(), yaml), ("ROS_DISTRO".to_string(), "jazzy".to_string())]) };
+        self.mcap.write_metadata(&record).map_err(|e| self.mcap_err(e))?;
+        self.mcap.finish().map_err(|e| self.mcap_err(e))?;
+        let path = self.mcap_path.clone();
+        self.mcap.into_inner().flush().map_err(io_err(&path))?;
+        Ok(summary)
     }
 
     /// Finishes the MCAP file and writes `metadata.yaml`; returns what `bag info` would report.
-    pub fn finish(mut self) -> Result<BagInfo, BagError> {
-        let yaml = self.metadata().to_yaml();
-        let record = Metadata {
-            name: "rosbag2".into(),
-            metadata: BTreeMap::from([
-                ("serialized_metadata".to_string(), yaml.clone()),
-                ("ROS_DISTRO".to_string(), "jazzy".to_string()),
-            ]),
-        };
-        self.mcap.write_metadata(&record).map_err(|e| self.mcap_err(e))?;
-        self.mcap.finish().map_err(|e| self.mcap_err(e))?;
-        let mcap_path = self.dir.join(&self.file_name);
-        self.mcap.into_inner().flush().map_err(io_err(&mcap_path))?;
-        let meta_path = self.dir.join("metadata.yaml");
-        std::fs::write(&meta_path, yaml).map_err(io_err(&meta_path))?;
-        crate::Bag::open(&self.dir)?.info()
+    pub fn finish(self) -> Result<BagInfo, BagError> {
+        let dir = self.dir.clone();
+        let summary = self.finish_mcap()?;
+        let meta_path = dir.join("metadata.yaml");
+        std::fs::write(&meta_path, MetadataFile::describe(&[summary]).to_yaml()).map_err(io_err(&meta_path))?;
+        crate::Bag::open(&dir)?.info()
     }
 }

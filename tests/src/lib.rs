@@ -1,5 +1,6 @@
 //! Shared pieces of the workspace-level tests: the fixture messages both sides of a cross-process
-//! test agree on, their JSON form for the Python peers, and process helpers.
+//! test agree on, their JSON form for the Python peers, and process helpers; and the decoders'
+//! fuzz targets ([`fuzz`]).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -11,6 +12,8 @@ use msgs::robopack_msgs::StateEstimate;
 use msgs::sensor_msgs::PointCloud2;
 use msgs::std_msgs::Header;
 use serde::{Deserialize, Serialize};
+
+pub mod fuzz;
 
 /// The values of the fixture messages, in a form Python can rebuild them from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! `robopack bag info | record | play`: rosbag2-compatible bags.
+//! `robopack bag info | reindex | record | play`: rosbag2-compatible bags.
 
 use clap::Subcommand;
 use node_runtime::RosArgs;
@@ -10,7 +10,16 @@ use crate::CliError;
 #[derive(Subcommand)]
 pub enum BagCommand {
     /// Topics, types, message counts and duration of a bag (directory or .mcap file).
-    Info { bag: std::path::PathBuf },
+    Info {
+        bag: std::path::PathBuf,
+        /// Also read every message (chunks decompressed, CRCs checked) and report damaged
+        /// chunks by offset; exits with 1 when something is damaged.
+        #[arg(long)]
+        verify: bool,
+    },
+    /// Rebuild a readable bag (summary and metadata.yaml) from the .mcap files of a bag
+    /// directory, such as a killed recording; a damaged file is kept as <name>.damaged.
+    Reindex { bag: std::path::PathBuf },
     /// Record topics into a new bag directory.
     Record {
         /// Output bag directory (must not exist).
@@ -52,7 +61,8 @@ pub enum BagCommand {
 /// Runs a bag command; record finishes its bag on a signal itself.
 pub async fn run(command: BagCommand, ros: &RosArgs) -> Result<(), CliError> {
     match command {
-        BagCommand::Info { bag } => bag::info(&bag),
+        BagCommand::Info { bag, verify } => bag::info(&bag, verify),
+        BagCommand::Reindex { bag } => bag::reindex(&bag),
         BagCommand::Record { output, topics, all, duration_s, no_compression } => record(output, topics, all, duration_s, no_compression, ros, node_runtime::shutdown_signal()).await,
         BagCommand::Play { bag, rate, looped, topics, clock, delay_s } => {
             if !(rate.is_finite() && rate > 0.0) {
