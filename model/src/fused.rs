@@ -21,7 +21,8 @@
 //! rounds after every op, so they differ from the unfused bfloat16 path at bfloat16 precision
 //! (closer to float32). [`set_enabled`] turns them off, for comparisons.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 use tch::{Device, Kind, Tensor};
 
@@ -35,6 +36,124 @@ pub fn set_enabled(on: bool) -> bool {
 
 pub fn enabled() -> bool {
     ENABLED.load(Ordering::SeqCst)
+}
+
+/// How the graph network's per-edge work is split at inference on the CPU (see
+/// [`crate::graph_network`]): in blocks of edges that run every layer before the next block
+/// (their activations stay in the core's L2 cache), or one layer at a time over all edges.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EdgeBlocks {
+    /// Blocks sized from the L2 cache the machine reports ([`edge_block_rows`]); the default.
+    Auto,
+    /// Blocks of about this many edges (a block ends at a receiver boundary).
+    Rows(usize),
+    /// Each layer over all edges of the batch.
+    Off,
+}
+
+/// 0: `Auto`, `usize::MAX`: `Off`, else the rows; unset (`usize::MAX - 1`) until first read,
+/// when `ROBOPACK_EDGE_BLOCK_ROWS` (a number, `auto` or `off`) may set it.
+static EDGE_BLOCKS: AtomicUsize = AtomicUsize::new(usize::MAX - 1);
+
+fn encode_blocks(b: EdgeBlocks) -> usize {
+    match b {
+        EdgeBlocks::Auto => 0,
+        EdgeBlocks::Rows(r) => r.clamp(1, usize::MAX - 2),
+        EdgeBlocks::Off => usize::MAX,
+    }
+}
+
+/// Sets how per-edge work is split, process-wide; returns the previous setting.
+pub fn set_edge_blocks(b: EdgeBlocks) -> EdgeBlocks {
+    let previous = edge_blocks();
+    EDGE_BLOCKS.store(encode_blocks(b), Ordering::SeqCst);
+    previous
+}
+
+/// The current setting: [`set_edge_blocks`]'s, else `ROBOPACK_EDGE_BLOCK_ROWS`'s, else `Auto`.
+/// A value of the variable that is none of a number, `auto` and `off` is reported on stderr
+/// once and ignored.
+pub fn edge_blocks() -> EdgeBlocks {
+    let mut v = EDGE_BLOCKS.load(Ordering::SeqCst);
+    if v == usize::MAX - 1 {
+        let from_env = match std::env::var("ROBOPACK_EDGE_BLOCK_ROWS") {
+            Ok(s) => match s.trim() {
+                "auto" | "" => EdgeBlocks::Auto,
+                "off" => EdgeBlocks::Off,
+                n => match n.parse::<usize>() {
+                    Ok(r) if r > 0 => EdgeBlocks::Rows(r),
+                    _ => {
+                        eprintln!("ROBOPACK_EDGE_BLOCK_ROWS={s:?} is not a positive number, `auto` or `off`: using auto");
+                        EdgeBlocks::Auto
+                    }
+                },
+            },
+            Err(_) => EdgeBlocks::Auto,
+        };
+        let _ = EDGE_BLOCKS.compare_exchange(usize::MAX - 1, encode_blocks(from_env), Ordering::SeqCst, Ordering::SeqCst);
+        v = EDGE_BLOCKS.load(Ordering::SeqCst);
+    }
+    match v {
+        0 => EdgeBlocks::Auto,
+        usize::MAX => EdgeBlocks::Off,
+        r => EdgeBlocks::Rows(r),
+    }
+}
+
+/// The per-core L2 cache in bytes, as Linux reports it (`/sys/devices/system/cpu/cpu0/cache`);
+/// 512 KiB where it reports none.
+pub fn l2_cache_bytes() -> usize {
+    static L2: OnceLock<usize> = OnceLock::new();
+    *L2.get_or_init(|| {
+        let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
+        let read = |p: std::path::PathBuf| std::fs::read_to_string(p).ok().map(|s| s.trim().to_string());
+        (0..8)
+            .filter_map(|i| {
+                let d = dir.join(format!("index{i}"));
+                let (level, kind, size) = (read(d.join("level"))?, read(d.join("type"))?, read(d.join("size"))?);
+                (level == "2" && kind != "Instruction").then(|| parse_cache_size(&size)).flatten()
+            })
+            .next()
+            .unwrap_or(512 << 10)
+    })
+}
+
+/// `512K`, `1M`, `2048` (bytes) as sysfs writes cache sizes.
+fn parse_cache_size(s: &str) -> Option<usize> {
+    let s = s.trim();
+    let (digits, unit) = match s.char_indices().find(|(_, c)| !c.is_ascii_digit()) {
+        Some((i, _)) => (&s[..i], s[i..].trim()),
+        None => (s, ""),
+    };
+    let n: usize = digits.parse().ok()?;
+    match unit {
+        "" | "B" => Some(n),
+        "K" | "KB" | "KiB" => Some(n << 10),
+        "M" | "MB" | "MiB" => Some(n << 20),
+        _ => None,
+    }
+}
+
+/// Edges per block for the blocked propagation of width `h` with per-edge elements of
+/// `elem_bytes` (4 float32, 2 bfloat16) under the current setting ([`edge_blocks`]), or `None`
+/// for no blocks.
+pub fn edge_block_rows(h: usize, elem_bytes: usize) -> Option<usize> {
+    block_rows_for(edge_blocks(), h, elem_bytes)
+}
+
+/// [`edge_block_rows`] under `blocks`. `Auto`: one `[rows, h]` activation fills the L2 cache of
+/// the core that runs the block ([`for_each_block`]), and at least 256 edges (fewer make each
+/// block's fixed cost, a dozen calls, count). On a 2-core AMD EPYC (512 KiB L2, width 150, idle):
+/// the 40 x 20 rollout of the authors' scene took 5.5-5.9 s with blocks of 436 to 2048 edges
+/// against 8.4 s layer by layer; the estimator step at batch 1 (3892 edges) took 8.4-8.9 ms with
+/// blocks of 873 to 1400 edges, 8.9-9.4 ms with 436 (more blocks' fixed costs) and 8.7-8.9 ms
+/// layer by layer.
+pub fn block_rows_for(blocks: EdgeBlocks, h: usize, elem_bytes: usize) -> Option<usize> {
+    match blocks {
+        EdgeBlocks::Off => None,
+        EdgeBlocks::Rows(r) => Some(r),
+        EdgeBlocks::Auto => Some((l2_cache_bytes() / (h.max(1) * elem_bytes.max(1))).max(256)),
+    }
 }
 
 thread_local! {
@@ -178,8 +297,60 @@ fn avx512() -> bool {
     std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw") && std::arch::is_x86_feature_detected!("avx512vl")
 }
 
+thread_local! {
+    /// Set while this thread works one block of [`for_each_block`]: kernels called then run on
+    /// this thread alone (the team is already busy with the other blocks).
+    static IN_BLOCK: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// A value shared read-only by [`for_each_block`]'s threads. libtorch tensors are safe to read
+/// (and to take views and new tensors from) on several threads at once, but `tch::Tensor` is not
+/// `Sync`; wrapping the borrowed inputs of a block's work in this asserts that the work only
+/// reads them, or writes disjoint rows through views.
+pub struct SharedRead<T>(pub T);
+
+impl<T> SharedRead<T> {
+    /// The value (a method, so that a closure captures the wrapper, not its field).
+    pub fn get(&self) -> &T {
+        &self.0
+    }
+}
+
+// SAFETY: see the type's documentation: the callers only read through it, or write disjoint
+// rows of a tensor through views, one block each.
+unsafe impl<T> Sync for SharedRead<T> {}
+
+/// `work(i)` for every block `i` in `0..count`, on libtorch's OpenMP team (as many threads as
+/// libtorch uses), each thread taking the next block not yet taken: each core runs a whole block
+/// (every layer of it) in its own caches, with no barrier between layers. Inside `work`, the
+/// fused kernels run on the calling thread, and so do libtorch's own ops (an OpenMP parallel
+/// region is active, in which libtorch and MKL do not start nested threads); gradients are off
+/// (`work` runs under `tch::no_grad`, which is per thread).
+pub fn for_each_block(count: usize, work: &(dyn Fn(usize) + Sync)) {
+    let next = AtomicUsize::new(0);
+    let threads = (tch::get_num_threads().max(1) as usize).min(8).min(count.max(1));
+    // Kernel runs on the team's threads are counted for the calling thread (see
+    // [`runs_on_this_thread`]).
+    let runs = AtomicUsize::new(0);
+    let before = RUNS.with(|r| r.get());
+    team::run(threads, &|_, _| {
+        let was = IN_BLOCK.with(|b| b.replace(true));
+        let start = RUNS.with(|r| r.get());
+        tch::no_grad(|| loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            if i >= count {
+                break;
+            }
+            work(i);
+        });
+        runs.fetch_add(RUNS.with(|r| r.replace(start)) - start, Ordering::Relaxed);
+        IN_BLOCK.with(|b| b.set(was));
+    });
+    RUNS.with(|r| r.set(before + runs.into_inner()));
+}
+
 fn threads_for(work: usize) -> usize {
-    if work < PARALLEL_MIN {
+    if work < PARALLEL_MIN || IN_BLOCK.with(|b| b.get()) {
         1
     } else {
         (tch::get_num_threads().max(1) as usize).min(8)
@@ -311,9 +482,18 @@ enum Prepared {
 
 /// The per-edge part as the kernel reads it.
 enum Base<'t, T> {
-    Rows { rows: Option<&'t [i64]>, count: usize, values: &'t [T] },
+    Rows {
+        rows: Option<&'t [i64]>,
+        count: usize,
+        values: &'t [T],
+    },
     /// `wt` is the weights transposed, `[K, H]`.
-    Linear { x: &'t [f32], wt: &'t [f32], bias: Option<&'t [f32]>, k: usize },
+    Linear {
+        x: &'t [f32],
+        wt: &'t [f32],
+        bias: Option<&'t [f32]>,
+        k: usize,
+    },
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -502,15 +682,60 @@ pub fn relu_mean_into_receivers(y: &Tensor, bias: Option<&Tensor>, receivers: &T
     let out = Tensor::empty([num_nodes, h as i64], (out_kind, Device::Cpu));
     unsafe {
         let scale = slice_of::<f32>(&scale);
-        by_kind!(kind, Y => by_kind!(out_kind, O => mean_kernel::<Y, O>(slice_of(&y), bias.as_deref(), recv, scale, h, slice_of_mut(&out))));
+        by_kind!(kind, Y => by_kind!(out_kind, O => mean_kernel::<Y, O>(slice_of(&y), bias.as_deref(), recv, scale, h, 0, slice_of_mut(&out))));
     }
     count_run();
     Some(out)
 }
 
-fn mean_kernel<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, out: &mut [O]) {
-    let n = scale.len();
+/// [`relu_mean_into_receivers`] for a block of edges whose receivers all lie in the node range
+/// `first_node..first_node + R`, written into that range's rows `out` (`[R, H]`, a contiguous
+/// row range of the whole output, of kind float32 or bfloat16): the blocked propagation's mean
+/// ([`crate::graph_network`]), where each block of edges ends at a node boundary, so each node's
+/// edges are summed in one block, in the same order as the whole-graph kernel. `scale` holds
+/// every node's (`[N]` or `[N, 1]`). Returns false (and writes nothing) where it does not apply
+/// (see [`relu_mean_into_receivers`]) or a receiver lies outside the range.
+pub fn relu_mean_into_rows(y: &Tensor, bias: Option<&Tensor>, receivers: &Tensor, scale: &Tensor, first_node: i64, out: &Tensor) -> bool {
+    if grad_mode() || !enabled() || ![y, receivers, scale, out].into_iter().chain(bias).all(cpu_without_grad) || !out.is_contiguous() || out.dim() != 2 {
+        return false;
+    }
+    let (kind, out_kind) = (y.kind(), out.kind());
+    if !matches!(kind, Kind::Float | Kind::BFloat16)
+        || !matches!(out_kind, Kind::Float | Kind::BFloat16)
+        || receivers.kind() != Kind::Int64
+        || y.dim() != 2
+        || scale.kind() != Kind::Float
+        || !scale.is_contiguous()
+    {
+        return false;
+    }
+    let (e, h, rows) = (y.size()[0] as usize, y.size()[1] as usize, out.size()[0] as usize);
+    if receivers.numel() != e || out.size()[1] as usize != h || bias.is_some_and(|b| b.numel() != h) || first_node < 0 || first_node as usize + rows > scale.numel() {
+        return false;
+    }
+    let (y, receivers) = (y.contiguous(), receivers.contiguous());
+    let bias: Option<Vec<f32>> = bias.map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float).reshape([-1])).unwrap_or_default());
+    let first = first_node as usize;
+    // SAFETY: contiguous CPU tensors of the checked kinds, alive to the end of the function;
+    // `out` is written only through this slice here.
+    unsafe {
+        let recv = slice_of::<i64>(&receivers);
+        if recv.windows(2).any(|w| w[0] > w[1]) || recv.first().is_some_and(|&r| (r as usize) < first) || recv.last().is_some_and(|&r| r as usize >= first + rows) {
+            return false;
+        }
+        let scale = slice_of::<f32>(scale);
+        by_kind!(kind, Y => by_kind!(out_kind, O => mean_kernel::<Y, O>(slice_of(&y), bias.as_deref(), recv, scale, h, first, slice_of_mut(out))));
+    }
+    count_run();
+    true
+}
+
+/// The mean kernel over the nodes `first_node..first_node + out.len() / h`, whose edges are
+/// `recv` (sorted, all in that range) and `y`'s rows; `scale` indexed by node.
+fn mean_kernel<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], scale: &[f32], h: usize, first_node: usize, out: &mut [O]) {
+    let n = out.len() / h.max(1);
     let run = |first: usize, out: &mut [O]| {
+        let first = first_node + first;
         #[cfg(target_arch = "x86_64")]
         if avx512() {
             // SAFETY: the CPU has these AVX-512 subsets (checked by `avx512`).
@@ -523,7 +748,15 @@ fn mean_kernel<Y: Elem, O: Elem>(y: &[Y], bias: Option<&[f32]>, recv: &[i64], sc
     };
     // Split the nodes so that each part gets about the same number of edges: part t starts at
     // the receiver of edge E t / parts (non-decreasing in t, as the receivers are sorted).
-    let start = |t: usize, parts: usize| if t == 0 { 0 } else if t >= parts { n } else { (recv[recv.len() * t / parts] as usize).min(n) };
+    let start = |t: usize, parts: usize| {
+        if t == 0 {
+            0
+        } else if t >= parts {
+            n
+        } else {
+            (recv[recv.len() * t / parts] as usize - first_node).min(n)
+        }
+    };
     split_rows(out, h, threads_for(recv.len() * h), &|t, parts| (start(t, parts), start(t + 1, parts)), &run);
 }
 

@@ -29,6 +29,13 @@
 //! libtorch form (`_loops` / `_libtorch`), the one gradients and other devices take, and a test
 //! that the two agree.
 //!
+//! On top of that, at inference on the CPU the per-edge work runs in blocks of edges
+//! ([`fused::EdgeBlocks`], sized from the L2 cache by default): each core takes a block, runs all
+//! of a phase's per-edge layers on it (the edge encoder's; per propagation step the effect MLP's
+//! and the mean into the receivers), then takes the next, so that a block's activations never
+//! leave its core's cache and no barrier separates the layers. Layer by layer, each layer's
+//! `[E, 150]` output (about 116 MB for 50 scenes) streamed through memory between the products.
+//!
 //! The heads' last layers start at zero, so an untrained network predicts "no motion" rather
 //! than a saturated tanh.
 //!
@@ -222,9 +229,7 @@ impl GraphNet {
             (w, Tensor::cat(&[zeros(2 * h), nu.first[0].bs.as_ref().map_or_else(|| zeros(h), |b| b.shallow_clone())], 0))
         });
         // With the kernels, the per-edge products' weights in their kind and the biases apart.
-        let hidden = |layers: &[nn::Linear]| {
-            layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>()
-        };
+        let hidden = |layers: &[nn::Linear]| layers.iter().map(|l| (if split { l.ws.to_kind(products) } else { l.ws.shallow_clone() }, l.bs.as_ref().map(|b| b.shallow_clone()))).collect::<Vec<_>>();
         let (w_edge, b_edge) = ee.fold_last_into(&eff.first[0]);
         let (state_stack, b_edge) = match split {
             true => (Some((Tensor::cat(&[&eff.first[1].ws, &eff.first[2].ws], 0), Tensor::cat(&[b_edge, zeros(h)], 0))), None),
@@ -277,6 +282,13 @@ impl GraphNet {
     ///
     /// [`GraphNet::propagate_literal`] is the literal form; a test checks they agree.
     fn propagate_folded(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool) -> Tensor {
+        self.propagate_folded_in(x, graph, layout, prune_last, fused::edge_blocks())
+    }
+
+    /// [`GraphNet::propagate_folded`] with the per-edge work split as `blocks` says, where the
+    /// fused kernels apply: over the whole graph one layer at a time, or
+    /// ([`GraphNet::propagate_blocked`]) block by block.
+    fn propagate_folded_in(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool, blocks: fused::EdgeBlocks) -> Tensor {
         if self.cfg.mlp_layers < 2 {
             return self.propagate_literal(x, graph, layout, prune_last);
         }
@@ -291,6 +303,12 @@ impl GraphNet {
         };
         let w = self.derived_weights(ek);
         let hd = self.cfg.hidden_dim;
+        if w.split {
+            let elem_bytes = if ek == Kind::BFloat16 { 2 } else { 4 };
+            if let Some(rows) = fused::block_rows_for(blocks, hd as usize, elem_bytes).filter(|&r| graph.num_edges() as usize > r) {
+                return self.propagate_blocked(x, graph, layout, prune_last, &w, ek, rows);
+            }
+        }
         let code = self.node_encoder.forward(&x.to_kind(kind));
         // The node code's three parts: one product and its column slices, or three.
         let (code_a, code_b, code_part) = match &w.code_stack {
@@ -341,6 +359,109 @@ impl GraphNet {
                 ek,
             );
             let mean_hidden = self.mean_effect_hidden(act, &w, &receivers, &inv_degree, graph.num_nodes);
+            let base = match (&fixed, pruned) {
+                (Some(f), false) => f.shallow_clone(),
+                (_, true) => fixed_part(&receivers),
+                (None, false) => {
+                    let f = fixed_part(&receivers);
+                    fixed = Some(f.shallow_clone());
+                    f
+                }
+            };
+            let update = base.addmm(&mean_hidden, &w.w_eff_t);
+            h = self.cfg.activation.apply(&update) + h;
+        }
+        h
+    }
+
+    /// [`GraphNet::propagate_folded`]'s function, computed edge block by edge block: each block
+    /// of about `block_rows` edges runs all of a phase's per-edge layers (the edge encoder's, then
+    /// in each propagation step the effect MLP's and the mean into the receivers) before the
+    /// next block, so that its activations stay in the cores' L2 caches instead of each layer
+    /// streaming an `[E, H]` tensor through memory. Blocks end at receiver boundaries, so every
+    /// node's incoming edges are averaged in one block, in the same order as over the whole graph;
+    /// only the per-edge encoder output (read by every step) is kept for all edges. Inference on
+    /// the CPU only (the fused kernels' case, `w.split`).
+    #[allow(clippy::too_many_arguments)]
+    fn propagate_blocked(&self, x: &Tensor, graph: &Graph, layout: &SceneLayout, prune_last: bool, w: &DerivedWeights, ek: Kind, block_rows: usize) -> Tensor {
+        let kind = self.kind();
+        let hd = self.cfg.hidden_dim;
+        let code = self.node_encoder.forward(&x.to_kind(kind));
+        let (ws, bs) = w.code_stack.as_ref().expect("the fused form stacks the code parts");
+        let parts = code.linear(ws, Some(bs));
+        let (code_a, code_b, code_part) = (parts.narrow(1, 0, hd), parts.narrow(1, hd, hd), parts.narrow(1, 2 * hd, hd));
+        let num_edges = graph.num_edges();
+        // Blocks of about `block_rows` edges at most, as many as a multiple of the team's size,
+        // of about equal sizes, so that the threads finish together.
+        let team = (tch::get_num_threads().max(1) as usize).min(8);
+        let block_count = |edges: usize| edges.div_ceil(block_rows.max(1) * team).max(1) * team;
+        let receivers_all = Vec::<i64>::try_from(&graph.receivers).expect("int64 receivers");
+        let all_blocks = node_aligned_blocks(&receivers_all, graph.num_nodes as usize, block_count(receivers_all.len()));
+        let activation = self.cfg.activation;
+        let inv_degree = inverse_degree(graph).to_kind(Kind::Float).contiguous();
+        let (ws, bs) = w.state_stack.as_ref().expect("the fused form stacks the state parts");
+        let steps = self.cfg.propagation_steps;
+        // The first propagation step reads each edge's encoder output right after the block
+        // computes it (unless it is the pruned last step): the two run in one pass.
+        let first_step_merged = steps >= 1 && !(prune_last && steps == 1);
+        let states0 = code.linear(ws, Some(bs));
+        let mean0 = Tensor::empty([graph.num_nodes, hd], (kind, x.device()));
+        // The edge encoder, block by block, into the per-edge part every step reads.
+        let edge_part = Tensor::empty([num_edges, hd], (ek, x.device()));
+        let w_edge_t = w.w_edge.tr();
+        let first = &self.edge_encoder.first[0];
+        {
+            let (s0a, s0b) = (states0.narrow(1, 0, hd), states0.narrow(1, hd, hd));
+            let shared = fused::SharedRead((&all_blocks, graph, &code_a, &code_b, &edge_part, &w_edge_t, first, w, (&s0a, &s0b, &inv_degree, &mean0)));
+            fused::for_each_block(all_blocks.len(), &|i| {
+                let (blocks, graph, code_a, code_b, edge_part, w_edge_t, first, w, (s0a, s0b, inv_degree, mean0)) = *shared.get();
+                let (e0, len) = (blocks[i].edges.start as i64, blocks[i].edges.len() as i64);
+                if len > 0 {
+                    let act = fused::gather_add_relu(
+                        &EdgeBase::Linear { x: &graph.features.narrow(0, e0, len), w: &first.ws, bias: first.bs.as_ref() },
+                        code_a,
+                        code_b,
+                        &graph.receivers.narrow(0, e0, len),
+                        &graph.senders.narrow(0, e0, len),
+                        ek,
+                    )
+                    .expect("the fused kernels apply (checked by `split`)");
+                    let (pre, bias) = hidden_pre(act, &w.edge_hidden, activation);
+                    let hidden = if w.edge_hidden.is_empty() { pre } else { activation.apply_with_bias(pre, bias.as_ref()) };
+                    let _ = hidden.to_kind(ek).mm_out(&edge_part.narrow(0, e0, len), w_edge_t);
+                }
+                if first_step_merged {
+                    effect_block(&blocks[i], None, &graph.receivers, &graph.senders, edge_part, (s0a, s0b), inv_degree, mean0, w, activation, ek);
+                }
+            });
+        }
+        let fixed_part = |receivers: &Tensor| Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, receivers, 1.0) * w.b_eff.unsqueeze(0) + &code_part;
+        let mut fixed: Option<Tensor> = None;
+        let mut h = code.shallow_clone();
+        for step in 0..steps {
+            let pruned = prune_last && step + 1 == steps;
+            let (rows, receivers, senders) = step_edges(graph, layout, pruned);
+            let mean_hidden = match (step, first_step_merged) {
+                (0, true) => mean0.shallow_clone(),
+                _ => {
+                    // The pruned last step's edges are a subset in the same order: blocks of
+                    // their own.
+                    let pruned_blocks = rows.as_ref().map(|_| {
+                        let r = Vec::<i64>::try_from(&receivers).expect("int64 receivers");
+                        node_aligned_blocks(&r, graph.num_nodes as usize, block_count(r.len()))
+                    });
+                    let blocks = pruned_blocks.as_ref().unwrap_or(&all_blocks);
+                    let states = h.linear(ws, Some(bs));
+                    let (state_a, state_b) = (states.narrow(1, 0, hd), states.narrow(1, hd, hd));
+                    let mean_hidden = Tensor::empty([graph.num_nodes, hd], (kind, x.device()));
+                    let shared = fused::SharedRead((blocks, &rows, &receivers, &senders, &edge_part, (&state_a, &state_b), &inv_degree, &mean_hidden, w));
+                    fused::for_each_block(blocks.len(), &|i| {
+                        let (blocks, rows, receivers, senders, edge_part, states, inv_degree, mean_hidden, w) = *shared.get();
+                        effect_block(&blocks[i], rows.as_ref(), receivers, senders, edge_part, states, inv_degree, mean_hidden, w, activation, ek);
+                    });
+                    mean_hidden
+                }
+            };
             let base = match (&fixed, pruned) {
                 (Some(f), false) => f.shallow_clone(),
                 (_, true) => fixed_part(&receivers),
@@ -472,6 +593,102 @@ impl GraphNet {
     }
 }
 
+/// One block of a propagation step in [`GraphNet::propagate_blocked`]: the effect MLP on the
+/// block's edges (their rows of `edge_part`, through `rows` for a subset of the graph's edges)
+/// and the mean of its last hidden layer into the block's nodes' rows of `mean_hidden` (zeros
+/// for a block without edges).
+#[allow(clippy::too_many_arguments)]
+fn effect_block(
+    block: &EdgeBlock,
+    rows: Option<&Tensor>,
+    receivers: &Tensor,
+    senders: &Tensor,
+    edge_part: &Tensor,
+    (state_a, state_b): (&Tensor, &Tensor),
+    inv_degree: &Tensor,
+    mean_hidden: &Tensor,
+    w: &DerivedWeights,
+    activation: Activation,
+    ek: Kind,
+) {
+    let (e0, len) = (block.edges.start as i64, block.edges.len() as i64);
+    let (n0, nodes) = (block.nodes.start as i64, block.nodes.len() as i64);
+    let mut out = mean_hidden.narrow(0, n0, nodes);
+    if len == 0 {
+        let _ = out.zero_();
+        return;
+    }
+    let block_rows = rows.map(|r| r.narrow(0, e0, len));
+    let values = match &block_rows {
+        Some(_) => edge_part.shallow_clone(),
+        None => edge_part.narrow(0, e0, len),
+    };
+    let (recv, send) = (receivers.narrow(0, e0, len), senders.narrow(0, e0, len));
+    let act = fused::gather_add_relu(&EdgeBase::Rows { values: &values, rows: block_rows.as_ref() }, state_a, state_b, &recv, &send, ek).expect("the fused kernels apply (checked by `split`)");
+    let (pre, bias) = hidden_pre(act, &w.effect_hidden, activation);
+    assert!(fused::relu_mean_into_rows(&pre, bias.as_ref(), &recv, inv_degree, n0, &out), "the blocked mean applies");
+}
+
+/// [`GraphNet::hidden_layers_pre`] in the fused kernels' form (bias-free products, each bias
+/// added by the pass that activates it), for [`GraphNet::propagate_blocked`]'s threads.
+fn hidden_pre(act: Tensor, layers: &[(Tensor, Option<Tensor>)], activation: Activation) -> (Tensor, Option<Tensor>) {
+    let mut h = act;
+    for (i, (ws, bs)) in layers.iter().enumerate() {
+        let y = h.to_kind(ws.kind()).linear(ws, None::<&Tensor>);
+        if i + 1 == layers.len() {
+            return (y, bs.as_ref().map(|b| b.shallow_clone()));
+        }
+        h = activation.apply_with_bias(y, bs.as_ref());
+    }
+    (h, None)
+}
+
+/// A block of the blocked propagation: edges `edges` of a sorted receiver list, whose receivers
+/// all lie in `nodes`; the blocks' node ranges partition all nodes, their edge ranges all edges.
+#[derive(Clone, Debug, PartialEq)]
+struct EdgeBlock {
+    edges: std::ops::Range<usize>,
+    nodes: std::ops::Range<usize>,
+}
+
+/// `count` blocks (fewer where nodes have many edges) of about equal edge counts over
+/// `receivers` (ascending, in `0..num_nodes`): block `i` ends at the receiver boundary nearest
+/// to `E (i + 1) / count`, so no node's edges are split.
+fn node_aligned_blocks(receivers: &[i64], num_nodes: usize, count: usize) -> Vec<EdgeBlock> {
+    let e = receivers.len();
+    let count = count.clamp(1, e.max(1));
+    let mut blocks = Vec::with_capacity(count);
+    let (mut e0, mut n0) = (0usize, 0usize);
+    for i in 0..count {
+        let ideal = e * (i + 1) / count;
+        let e1 = if i + 1 == count || ideal >= e {
+            e
+        } else {
+            // The boundaries around `ideal`: the start of its receiver's edges and their end.
+            let r = receivers[ideal];
+            let (start, end) = (receivers.partition_point(|&x| x < r), receivers.partition_point(|&x| x <= r));
+            // (The end where the start would leave this block empty.)
+            if start > e0 && ideal - start <= end - ideal {
+                start
+            } else {
+                end
+            }
+        };
+        // (A previous block may already reach past this one's share.)
+        let e1 = e1.max(e0);
+        if e1 == e0 && e1 < e {
+            continue;
+        }
+        let n1 = if e1 < e { receivers[e1] as usize } else { num_nodes };
+        blocks.push(EdgeBlock { edges: e0..e1, nodes: n0..n1 });
+        (e0, n0) = (e1, n1);
+        if e1 == e {
+            break;
+        }
+    }
+    blocks
+}
+
 /// `1 / max(1, incoming edges)` per node, `[N, 1]` float32: counted in one loop on the CPU at
 /// inference (five libtorch ops otherwise).
 fn inverse_degree(graph: &Graph) -> Tensor {
@@ -557,11 +774,7 @@ fn bounded_transform_loops(raw: &Tensor, rotation_bound_deg: f64, translation_bo
 pub fn euler_to_matrix(angles: &Tensor) -> Tensor {
     let (a, b, c) = (angles.select(-1, 0), angles.select(-1, 1), angles.select(-1, 2));
     let (ca, sa, cb, sb, cc, sc) = (a.cos(), a.sin(), b.cos(), b.sin(), c.cos(), c.sin());
-    let rows = [
-        [&cc * &cb, &cc * &sb * &sa - &sc * &ca, &cc * &sb * &ca + &sc * &sa],
-        [&sc * &cb, &sc * &sb * &sa + &cc * &ca, &sc * &sb * &ca - &cc * &sa],
-        [-&sb, &cb * &sa, &cb * &ca],
-    ];
+    let rows = [[&cc * &cb, &cc * &sb * &sa - &sc * &ca, &cc * &sb * &ca + &sc * &sa], [&sc * &cb, &sc * &sb * &sa + &cc * &ca, &sc * &sb * &ca - &cc * &sa], [-&sb, &cb * &sa, &cb * &ca]];
     let rows: Vec<Tensor> = rows.iter().map(|r| Tensor::stack(r, -1)).collect();
     Tensor::stack(&rows, -2)
 }
@@ -690,7 +903,8 @@ pub(crate) mod tests {
             for (prune, grad) in [(false, true), (true, true), (false, false), (true, false)] {
                 let literal = net.propagate_literal(&x, &graph, &l, prune);
                 let runs = fused::runs_on_this_thread();
-                let folded = if grad { net.propagate_folded(&x, &graph, &l, prune) } else { tch::no_grad(|| net.propagate_folded(&x, &graph, &l, prune)) };
+                let off = fused::EdgeBlocks::Off;
+                let folded = if grad { net.propagate_folded_in(&x, &graph, &l, prune, off) } else { tch::no_grad(|| net.propagate_folded_in(&x, &graph, &l, prune, off)) };
                 // Without gradients: the edge encoder's first layer and its hidden layer's bias
                 // and ReLU, and per step the first layer and the mean (3 steps); none with.
                 assert_eq!(fused::runs_on_this_thread() - runs, if grad { 0 } else { 8 });
@@ -702,6 +916,67 @@ pub(crate) mod tests {
         }
         // Over 200 seeds the worst was 8.3e-7 of the scale: the bound leaves 100x for other CPUs.
         println!("worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn edge_blocks_end_at_receiver_boundaries_and_cover_everything() {
+        // Receivers of 12 nodes: none for 0, 1 and 9; node 5 has 7 edges.
+        let recv: Vec<i64> = [2, 2, 3, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 6, 7, 7, 8, 10, 10, 11].to_vec();
+        for count in [1, 2, 3, 4, 6, 19, 20, 100] {
+            let blocks = node_aligned_blocks(&recv, 12, count);
+            assert!(blocks.len() <= count, "count {count}: {blocks:?}");
+            assert_eq!((blocks[0].edges.start, blocks[0].nodes.start), (0, 0));
+            assert_eq!((blocks.last().unwrap().edges.end, blocks.last().unwrap().nodes.end), (recv.len(), 12));
+            for pair in blocks.windows(2) {
+                assert_eq!(pair[0].edges.end, pair[1].edges.start, "count {count}: {blocks:?}");
+                assert_eq!(pair[0].nodes.end, pair[1].nodes.start, "count {count}: {blocks:?}");
+            }
+            for b in &blocks {
+                assert!(!b.edges.is_empty(), "count {count}: an empty block {b:?}");
+                assert!(recv[b.edges.clone()].iter().all(|&r| b.nodes.contains(&(r as usize))), "count {count}: {b:?}");
+                // No block is more than the largest node's edges (7) away from an even share.
+                assert!(b.edges.len() <= recv.len().div_ceil(count) + 7, "count {count}: {b:?}");
+            }
+        }
+        // Two halves: edge 10 is one of node 5's (edges 6..13); its end is the nearer boundary.
+        assert_eq!(node_aligned_blocks(&recv, 12, 2), vec![EdgeBlock { edges: 0..13, nodes: 0..6 }, EdgeBlock { edges: 13..20, nodes: 6..12 }]);
+        assert_eq!(node_aligned_blocks(&[], 4, 3), vec![EdgeBlock { edges: 0..0, nodes: 0..4 }]);
+        // Trailing nodes without edges belong to the last block.
+        assert_eq!(node_aligned_blocks(&[0, 0, 1], 5, 2), vec![EdgeBlock { edges: 0..2, nodes: 0..1 }, EdgeBlock { edges: 2..3, nodes: 1..5 }]);
+    }
+
+    #[test]
+    fn the_blocked_propagation_equals_the_layer_by_layer_one() {
+        // Each block runs the same products on its rows and averages each node's edges in one
+        // block in the same order, so the numbers match the layer-by-layer form's to the
+        // product's row-count-dependent rounding (the same here); bfloat16 per-edge products too.
+        let _rng = crate::seeded_torch(5);
+        for seed in 0..6 {
+            tch::manual_seed(seed);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let l = layout();
+            let mut net = GraphNet::new(&vs.root(), &DynamicsConfig { hidden_dim: 24, ..Default::default() }, 22).unwrap();
+            let (objects, tools, _) = scene(3);
+            // An isolated node (no incoming edges) and a far cluster.
+            tch::no_grad(|| objects.get(1).get(0).copy_(&Tensor::from_slice(&[5.0f32, 5.0, 5.0])));
+            let graph = radius_graph(&Tensor::cat(&[&objects, &tools], 1), 0.15);
+            let x = Tensor::randn([3 * l.nodes(), 22], (Kind::Float, Device::Cpu));
+            for products in [None, Some(Kind::BFloat16)] {
+                net.set_edge_products(products);
+                for prune in [false, true] {
+                    let reference = tch::no_grad(|| net.propagate_folded_in(&x, &graph, &l, prune, fused::EdgeBlocks::Off));
+                    let scale = reference.abs().max().double_value(&[]);
+                    // One node's edges per block (59), a few nodes', a third of the graph, all.
+                    for rows in [1usize, 40, 200, 3500, 1 << 20] {
+                        let runs = fused::runs_on_this_thread();
+                        let blocked = tch::no_grad(|| net.propagate_folded_in(&x, &graph, &l, prune, fused::EdgeBlocks::Rows(rows)));
+                        assert!(fused::runs_on_this_thread() > runs, "the kernels ran (counted for this thread)");
+                        let diff = (&blocked - &reference).abs().max().double_value(&[]);
+                        assert!(scale > 0.1 && diff <= 1e-5 * scale, "seed {seed}, {products:?}, prune {prune}, blocks of {rows}: max diff {diff} at scale {scale}");
+                    }
+                }
+            }
+        }
     }
 
     /// A width-24 graph network on 22 input features, [`scene`]'s `b` scenes' graph and random
