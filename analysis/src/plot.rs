@@ -71,7 +71,9 @@ fn rgb(c: [u8; 3]) -> RGBColor {
 
 /// A tick label: plain decimals for moderate values, `1E-5` style otherwise.
 fn tick_text(v: f64) -> String {
-    if v == 0.0 {
+    // Ticks stepped across zero come out as rounding residue (-1E-17 for 0): no axis here has
+    // ticks that small.
+    if v.abs() < 1e-12 {
         return "0".into();
     }
     let a = v.abs();
@@ -557,5 +559,6 @@ mod tests {
         assert_eq!(tick_text(100.0), "100");
         assert_eq!(tick_text(1e-5), "1E-5");
         assert_eq!(tick_text(0.0), "0");
+        assert_eq!(tick_text(-1.0e-17), "0", "rounding residue of a tick stepped across zero");
     }
 }
