@@ -332,11 +332,7 @@ impl GraphNet {
         let edge_hidden = self.hidden_layers(edge_act, &w.edge_hidden, w.split);
         let edge_part = edge_hidden.linear(&w.w_edge, w.b_edge.as_ref());
         let inv_degree = inverse_degree(graph).to_kind(kind);
-        // The node update's part that does not change from step to step: the code's, and the
-        // folded effect bias for the nodes that receive an effect (all but isolated ones; object
-        // nodes only in a pruned last step), per set of receivers.
-        let fixed_part = |receivers: &Tensor| Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, receivers, 1.0) * w.b_eff.unsqueeze(0) + &code_part;
-        let mut fixed: Option<Tensor> = None;
+        let mut update = NodeUpdate { code_part: &code_part, w: &w, activation: self.cfg.activation, full_steps: None };
         let mut h = code.shallow_clone();
         let steps = self.cfg.propagation_steps;
         for step in 0..steps {
@@ -359,17 +355,7 @@ impl GraphNet {
                 ek,
             );
             let mean_hidden = self.mean_effect_hidden(act, &w, &receivers, &inv_degree, graph.num_nodes);
-            let base = match (&fixed, pruned) {
-                (Some(f), false) => f.shallow_clone(),
-                (_, true) => fixed_part(&receivers),
-                (None, false) => {
-                    let f = fixed_part(&receivers);
-                    fixed = Some(f.shallow_clone());
-                    f
-                }
-            };
-            let update = base.addmm(&mean_hidden, &w.w_eff_t);
-            h = self.cfg.activation.apply(&update) + h;
+            h = update.apply(&h, &mean_hidden, &receivers, pruned);
         }
         h
     }
@@ -435,8 +421,7 @@ impl GraphNet {
                 }
             });
         }
-        let fixed_part = |receivers: &Tensor| Tensor::zeros([graph.num_nodes, 1], (kind, x.device())).index_fill(0, receivers, 1.0) * w.b_eff.unsqueeze(0) + &code_part;
-        let mut fixed: Option<Tensor> = None;
+        let mut update = NodeUpdate { code_part: &code_part, w, activation: self.cfg.activation, full_steps: None };
         let mut h = code.shallow_clone();
         for step in 0..steps {
             let pruned = prune_last && step + 1 == steps;
@@ -462,17 +447,7 @@ impl GraphNet {
                     mean_hidden
                 }
             };
-            let base = match (&fixed, pruned) {
-                (Some(f), false) => f.shallow_clone(),
-                (_, true) => fixed_part(&receivers),
-                (None, false) => {
-                    let f = fixed_part(&receivers);
-                    fixed = Some(f.shallow_clone());
-                    f
-                }
-            };
-            let update = base.addmm(&mean_hidden, &w.w_eff_t);
-            h = self.cfg.activation.apply(&update) + h;
+            h = update.apply(&h, &mean_hidden, &receivers, pruned);
         }
         h
     }
@@ -590,6 +565,33 @@ impl GraphNet {
             moved += res.view([b, o, p, 3]);
         }
         moved.view([b, o * p, 3])
+    }
+}
+
+/// The node propagator after a step's mean of the effects' last hidden layer `mean`:
+/// `h' = act(fixed + mean W_eff^T) + h`. The fixed part, the node code's and the folded effect
+/// bias for the nodes that receive an effect, does not change from step to step: it is computed
+/// once for the full steps, and for the pruned last step's receivers (object nodes only).
+struct NodeUpdate<'a> {
+    code_part: &'a Tensor,
+    w: &'a DerivedWeights,
+    activation: Activation,
+    full_steps: Option<Tensor>,
+}
+
+impl NodeUpdate<'_> {
+    fn apply(&mut self, h: &Tensor, mean: &Tensor, receivers: &Tensor, pruned: bool) -> Tensor {
+        let fixed = |receivers: &Tensor| Tensor::zeros([h.size()[0], 1], (h.kind(), h.device())).index_fill(0, receivers, 1.0) * self.w.b_eff.unsqueeze(0) + self.code_part;
+        let base = match (&self.full_steps, pruned) {
+            (_, true) => fixed(receivers),
+            (Some(f), false) => f.shallow_clone(),
+            (None, false) => {
+                let f = fixed(receivers);
+                self.full_steps = Some(f.shallow_clone());
+                f
+            }
+        };
+        self.activation.apply(&base.addmm(mean, &self.w.w_eff_t)) + h
     }
 }
 
