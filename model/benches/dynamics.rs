@@ -84,7 +84,7 @@ fn gemm_rate(rows: i64) -> f64 {
 fn blocks_name(b: EdgeBlocks) -> String {
     match b {
         EdgeBlocks::Off => "layer by layer".into(),
-        EdgeBlocks::Auto => format!("blocks of {} edges (auto)", robopack_model::fused::edge_block_rows(150, 4).unwrap_or(0)),
+        EdgeBlocks::Auto => format!("blocks of {} edges (auto)", robopack_model::fused::block_rows_for(EdgeBlocks::Auto, 150, 4).unwrap_or(0)),
         EdgeBlocks::Rows(r) => format!("blocks of {r} edges"),
     }
 }
@@ -121,6 +121,9 @@ fn main() {
             n => EdgeBlocks::Rows(n.parse().unwrap_or_else(|_| panic!("--edge-blocks: {n:?} is not off, auto or a number"))),
         })
         .collect();
+    // The setting the other forms run with (`ROBOPACK_EDGE_BLOCK_ROWS`, else auto), restored after
+    // each side-by-side comparison.
+    let initial_blocks = robopack_model::fused::edge_blocks();
     let rates: Vec<(i64, f64)> = [1024i64, 4096, 16384, 65536, 194_600].iter().map(|&r| (r, gemm_rate(r))).collect();
     let best_gemm = rates.iter().map(|r| r.1).fold(0.0, f64::max);
     println!(
@@ -219,7 +222,7 @@ fn main() {
                 }
             }
             robopack_model::fused::set_enabled(!unfused);
-            robopack_model::fused::set_edge_blocks(EdgeBlocks::Auto);
+            robopack_model::fused::set_edge_blocks(initial_blocks);
             ms
         };
 
@@ -254,7 +257,7 @@ fn main() {
                     split_out[k] = Some(out);
                 }
             }
-            robopack_model::fused::set_edge_blocks(EdgeBlocks::Auto);
+            robopack_model::fused::set_edge_blocks(initial_blocks);
             // The first split's float32 output is the reference the other forms are compared with.
             let reference = split_out[0].take().expect("a rollout");
             let roll_s = split_s[0].clone();

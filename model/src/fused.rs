@@ -147,12 +147,14 @@ pub fn edge_block_rows(h: usize, elem_bytes: usize) -> Option<usize> {
 /// the 40 x 20 rollout of the authors' scene took 5.5-5.9 s with blocks of 436 to 2048 edges
 /// against 8.4 s layer by layer; the estimator step at batch 1 (3892 edges) took 8.4-8.9 ms with
 /// blocks of 873 to 1400 edges, 8.9-9.4 ms with 436 (more blocks' fixed costs) and 8.7-8.9 ms
-/// layer by layer.
+/// layer by layer. bfloat16 per-edge products (2-byte elements) stay layer by layer under `Auto`:
+/// blocks have not been timed on a CPU with bfloat16 units, where those products run; a number
+/// (`Rows`) blocks them too, to measure.
 pub fn block_rows_for(blocks: EdgeBlocks, h: usize, elem_bytes: usize) -> Option<usize> {
     match blocks {
         EdgeBlocks::Off => None,
         EdgeBlocks::Rows(r) => Some(r),
-        EdgeBlocks::Auto => Some((l2_cache_bytes() / (h.max(1) * elem_bytes.max(1))).max(256)),
+        EdgeBlocks::Auto => (elem_bytes == 4).then(|| (l2_cache_bytes() / (h.max(1) * elem_bytes)).max(256)),
     }
 }
 
