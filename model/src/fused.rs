@@ -43,7 +43,7 @@ pub fn enabled() -> bool {
 /// (their activations stay in the core's L2 cache), or one layer at a time over all edges.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EdgeBlocks {
-    /// Blocks sized from the L2 cache the machine reports ([`edge_block_rows`]); the default.
+    /// Blocks sized from the L2 cache the machine reports ([`block_rows_for`]); the default.
     Auto,
     /// Blocks of about this many edges (a block ends at a receiver boundary).
     Rows(usize),
@@ -135,13 +135,7 @@ fn parse_cache_size(s: &str) -> Option<usize> {
 }
 
 /// Edges per block for the blocked propagation of width `h` with per-edge elements of
-/// `elem_bytes` (4 float32, 2 bfloat16) under the current setting ([`edge_blocks`]), or `None`
-/// for no blocks.
-pub fn edge_block_rows(h: usize, elem_bytes: usize) -> Option<usize> {
-    block_rows_for(edge_blocks(), h, elem_bytes)
-}
-
-/// [`edge_block_rows`] under `blocks`. `Auto`: one `[rows, h]` activation fills the L2 cache of
+/// `elem_bytes` (4 float32, 2 bfloat16) under `blocks`, or `None` for no blocks. `Auto`: one `[rows, h]` activation fills the L2 cache of
 /// the core that runs the block ([`for_each_block`]), and at least 256 edges (fewer make each
 /// block's fixed cost, a dozen calls, count). On a 2-core AMD EPYC (512 KiB L2, width 150, idle):
 /// the 40 x 20 rollout of the authors' scene took 5.5-5.9 s with blocks of 436 to 2048 edges
